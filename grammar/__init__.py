@@ -1,0 +1,53 @@
+"""The grammar of module assemblies: catalogs, productions, assemblies, checks and URDF.
+
+Knows nothing of the search, the solver or the viewer: it turns catalog data and a sequence of
+choices into a robot, and says whether that robot's parts overlap.
+"""
+
+from ._assembly import Assembly, derive
+from ._catalog import (
+    CATALOG_DIR,
+    Attachment,
+    BaseMount,
+    Box,
+    Catalog,
+    Connection,
+    Inertial,
+    JointSpec,
+    Module,
+    Pose,
+    load_catalog,
+    resolve_catalog_path,
+)
+from ._chain import GRAVITY, ChainBody, ChainJoint, SerialChain
+from ._errors import CatalogError, DerivationError, GrammarError
+from ._grammar import END, START, Derivation, End, Grammar
+
+__all__ = [
+    "CATALOG_DIR",
+    "END",
+    "GRAVITY",
+    "START",
+    "Assembly",
+    "Attachment",
+    "BaseMount",
+    "Box",
+    "Catalog",
+    "CatalogError",
+    "ChainBody",
+    "ChainJoint",
+    "Connection",
+    "Derivation",
+    "DerivationError",
+    "End",
+    "Grammar",
+    "GrammarError",
+    "Inertial",
+    "JointSpec",
+    "Module",
+    "Pose",
+    "SerialChain",
+    "derive",
+    "load_catalog",
+    "resolve_catalog_path",
+]
