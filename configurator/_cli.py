@@ -1,0 +1,91 @@
+"""The ``configurator`` command line.
+
+Every error a user can cause ends as one line on stderr and exit status 2; heavy packages
+(CasADi, Optuna, Rerun) are imported only by the sub-commands that need them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Callable, Sequence
+
+EXIT_USAGE = 2
+
+
+def _catalog_check(args: argparse.Namespace) -> int:
+    from ._catalog_summary import catalog_summary
+    from grammar import load_catalog
+
+    catalog = load_catalog(Path(args.file))
+    print(catalog_summary(catalog, max_joints=args.joints))
+    return 0
+
+
+def _solve(args: argparse.Namespace) -> int:
+    from ._solve import solve_command
+
+    return solve_command(args)
+
+
+def _view(args: argparse.Namespace) -> int:
+    from ._view import view_command
+
+    return view_command(args)
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="configurator",
+        description="Design modular robot arms for a task: the Pareto front of position error and joint torque.",
+    )
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    catalog = sub.add_parser("catalog", help="inspect a catalog")
+    catalog_sub = catalog.add_subparsers(dest="catalog_command", required=True, metavar="ACTION")
+    check = catalog_sub.add_parser("check", help="validate a catalog and count its derivations")
+    check.add_argument("file", help="catalog TOML file")
+    check.add_argument("--joints", type=int, default=4, help="count derivations for 1..JOINTS joints (default 4)")
+    check.set_defaults(run=_catalog_check)
+
+    solve = sub.add_parser("solve", help="search the designs for a task file")
+    solve.add_argument("task", help="task TOML file (see examples/README.md)")
+    solve.add_argument("--trials", type=int, help="trial budget (overrides [search] trials)")
+    solve.add_argument("--seed", type=int, help="random seed (overrides [search] seed)")
+    solve.add_argument("--joints", help="joint counts to explore, e.g. 2,3 (overrides [search] joints)")
+    solve.add_argument("--out", help="run folder (default runs/<name>)")
+    solve.add_argument("--storage", help="Optuna storage URL (postgresql://..., sqlite:///...); default a journal file in the run folder")
+    solve.add_argument("--workers", type=int, default=1, help="local worker processes on one study (default 1)")
+    solve.add_argument("--quiet", action="store_true", help="no progress bar")
+    solve.add_argument("--no-recording", action="store_true", help="do not write candidates.rrd")
+    solve.add_argument("--spawn", action="store_true", help="also stream candidates to a live Rerun viewer")
+    solve.set_defaults(run=_solve)
+
+    view = sub.add_parser("view", help="open a run's recording in the Rerun viewer")
+    view.add_argument("run_dir", help="a run folder holding candidates.rrd")
+    view.add_argument("--web", action="store_true", help="serve the viewer's offline web build on localhost")
+    view.add_argument("--port", type=int, default=9090, help="web viewer port (with --web)")
+    view.set_defaults(run=_view)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    run: Callable[[argparse.Namespace], int] = args.run
+    from grammar import GrammarError
+
+    from ._errors import ConfiguratorError
+
+    try:
+        return run(args)
+    except (GrammarError, ConfiguratorError) as exc:
+        print(f"configurator: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print("configurator: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())
