@@ -22,12 +22,16 @@ from ._catalog import (
 from ._chain import GRAVITY, ChainBody, ChainJoint, SerialChain
 from ._errors import CatalogError, DerivationError, GrammarError
 from ._grammar import END, START, Derivation, End, Grammar
+from ._overlap import Overlap, OverlapReport, check_overlaps
+from ._urdf import expand_xacro, urdf_string, xacro_document
+from ._xacro_macros import VELOCITY_LIMIT
 
 __all__ = [
     "CATALOG_DIR",
     "END",
     "GRAVITY",
     "START",
+    "VELOCITY_LIMIT",
     "Assembly",
     "Attachment",
     "BaseMount",
@@ -45,9 +49,15 @@ __all__ = [
     "Inertial",
     "JointSpec",
     "Module",
+    "Overlap",
+    "OverlapReport",
     "Pose",
     "SerialChain",
+    "check_overlaps",
     "derive",
+    "expand_xacro",
     "load_catalog",
     "resolve_catalog_path",
+    "urdf_string",
+    "xacro_document",
 ]

@@ -106,6 +106,9 @@ class Table:
 
     def integer(self, key: str, default: int | None = None, *, low: int | None = None) -> int:
         value = self.data.get(key, default) if default is not None else self.require(key)
+        return self.check_integer(key, value, low=low)
+
+    def check_integer(self, key: str, value: Any, *, low: int | None = None) -> int:
         if isinstance(value, bool) or not isinstance(value, int):
             raise self.fail(key, f"must be a whole number, got {_kind(value)} {value!r}")
         if low is not None and value < low:

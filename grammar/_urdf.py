@@ -1,0 +1,206 @@
+"""URDF of an assembly: written directly, or as a xacro document of part macros and its expansion.
+
+Both paths write the same tree (the part templates are in :mod:`._xacro_macros`)::
+
+    world -> base -> module_1 -(joint_1)-> module_1_shaft -> attachment_1 -> module_2 -> ...
+          ... -(joint_N)-> module_N_shaft -> attachment_N -> end_effector [-> payload]
+
+Every link but ``world`` has an inertial; massless parts (the general catalog's bare joints and
+base mounts, the shaft links, the end effector) have mass 0 and zero inertia, which pinocchio
+and yourdfpy accept, so masses add up exactly. ``world`` has none: it is the fixed root, and
+tools such as KDL reject an inertial there. Gravity is not part of a URDF; the chain's is
+(0, 0, -9.81) m/s^2, pinocchio's default. Lengths in m, angles in rad, masses in kg.
+"""
+
+from __future__ import annotations
+
+import re
+import threading
+import xml.dom.minidom
+from dataclasses import dataclass
+
+import numpy as np
+import xacro
+
+from ._assembly import Assembly
+from ._catalog import Part
+from ._spatial import rpy_from_rotation
+from ._xacro_macros import (
+    MATERIALS,
+    ZERO_INERTIAL,
+    comment_text,
+    fmt,
+    filled_fields,
+    is_continuous,
+    joint_xml,
+    link_xml,
+    macro_names,
+    macro_xml,
+    part_xml,
+    vec,
+)
+
+_XACRO_NS = "http://www.ros.org/wiki/xacro"
+# xacro keeps its file and macro stacks in module globals: one expansion at a time.
+_XACRO_LOCK = threading.Lock()
+
+
+@dataclass(frozen=True, eq=False)
+class _Instance:
+    """One part instance, where it goes (``T`` in its parent's frame) and its assembly step text."""
+
+    name: str
+    kind: str
+    part: Part
+    length: float | None
+    parent: str
+    T: np.ndarray
+    joint: str
+    comment: str
+
+
+def _origin(T: np.ndarray) -> tuple[str, str]:
+    """(xyz, rpy) text of a 4x4 transform."""
+    return vec(T[:3, 3]), vec(rpy_from_rotation(T[:3, :3]))
+
+
+def _instances(assembly: Assembly) -> list[_Instance]:
+    """The part instances in assembly order (the graph's topological order), as both writers use them."""
+    g = assembly.graph
+    out = []
+    for step, name in enumerate(assembly.parts, start=1):
+        node = g.nodes[name]
+        kind, part, length = node["kind"], node["part"], node["length"]
+        text = f"{name} ({part.id})"
+        if kind == "base_mount":
+            parent, T, joint = "world", np.eye(4), ""
+            T[:3, 3] = assembly.base_xyz
+            text = f"base mount {part.id} at {vec(assembly.base_xyz)} m in the world"
+        else:
+            (parent,) = g.predecessors(name)
+            edge = g.edges[parent, name]
+            T = edge["T"]
+            if kind == "module":
+                joint = next(f"joint_{d['joint']}" for _, _, d in g.out_edges(name, data=True) if d["kind"] == "joint")
+                where = "on base" if parent == "base" else f"on the face of {parent}, connection {edge['connection']}"
+                text += f" {where}, carrying {joint}"
+            else:
+                joint = ""
+                text += f" on {node['mount']} of {parent}"
+                if length is not None:
+                    text += f", length {length:.6g} m"
+        out.append(_Instance(name, kind, part, length, parent, T, joint, f"step {step}: {comment_text(text)}"))
+    return out
+
+
+def _head(assembly: Assembly, xacro_ns: bool) -> list[str]:
+    d = assembly.derivation
+    catalog = assembly.grammar.catalog
+    lengths = ", ".join("-" if v is None else f"{v:.6g}" for v in d.lengths)
+    ns = f' xmlns:xacro="{_XACRO_NS}"' if xacro_ns else ""
+    robot = re.sub(r"[^\w.-]", "_", f"{catalog.name}_{d.joints}dof")
+    return [
+        '<?xml version="1.0"?>',
+        f"<!-- configurator assembly from catalog {comment_text(catalog.name)}: base {comment_text(d.base)}; "
+        f"links {comment_text(', '.join(d.links))}; lengths [m] {lengths} -->",
+        f'<robot name="{robot}"{ns}>',
+        *(f'  <material name="{k}"><color rgba="{rgba}"/></material>' for k, rgba in MATERIALS.items()),
+        '  <link name="world"/>',
+    ]
+
+
+def _tool(assembly: Assembly, payload: float, step: int) -> list[str]:
+    """End effector on the last attachment's face, and the payload as a point mass on it."""
+    if not payload >= 0.0:
+        raise ValueError(f"payload >= 0 kg must hold, got payload={payload}")
+    last = f"attachment_{assembly.joints}"
+    node = assembly.graph.nodes[last]
+    xyz, rpy = _origin(node["part"].face.matrix(node["length"] or 0.0))
+    lines = [f"  <!-- step {step}: end effector on the face of {last} -->",
+             joint_xml(f"{last}_to_end_effector", "fixed", last, "end_effector", xyz, rpy),
+             link_xml("end_effector", ZERO_INERTIAL)]
+    if payload > 0.0:
+        lines += [f"  <!-- payload: a point mass of {payload:.6g} kg at the end effector -->",
+                  joint_xml("end_effector_to_payload", "fixed", "end_effector", "payload", "0 0 0", "0 0 0"),
+                  link_xml("payload", (fmt(payload), "0.0 0.0 0.0", ("0.0",) * 6))]
+    return lines
+
+
+def urdf_string(assembly: Assembly, payload: float = 0.0) -> str:
+    """The URDF of ``assembly`` with a ``payload`` [kg] at the end effector, without xacro.
+
+    The fast path for the search; the same links, joints, origins and inertials as
+    ``expand_xacro(xacro_document(assembly, payload))``.
+    """
+    lines = _head(assembly, xacro_ns=False)
+    instances = _instances(assembly)
+    for inst in instances:
+        inertial, boxes = filled_fields(inst.part, inst.length)
+        xyz, rpy = _origin(inst.T)
+        lines.append(f"  <!-- {inst.comment} -->")
+        lines.append(part_xml(inst.kind, inst.part, inertial, boxes, name=inst.name, parent=inst.parent,
+                              joint=inst.joint, xyz=xyz, rpy=rpy))
+    lines += _tool(assembly, payload, len(instances) + 1)
+    lines.append("</robot>")
+    return "\n".join(lines) + "\n"
+
+
+def xacro_document(assembly: Assembly, payload: float = 0.0) -> str:
+    """A self-contained ``.urdf.xacro`` of ``assembly`` with a ``payload`` [kg] at the end effector.
+
+    One ``<xacro:macro>`` per catalog part the assembly uses (geometry, inertial, and for a
+    module its joint, inside), then the robot as one macro call per part instance in assembly
+    order, each after a ``<!-- step k: ... -->`` comment. Expand with :func:`expand_xacro`.
+    """
+    names = macro_names(assembly.grammar.catalog)
+    instances = _instances(assembly)
+    lines = _head(assembly, xacro_ns=True)
+    lines.append("  <!-- parts: one macro per catalog part used -->")
+    seen: set[tuple[str, str]] = set()
+    for inst in instances:
+        key = (inst.kind, inst.part.id)
+        if key not in seen:
+            seen.add(key)
+            lines.append(macro_xml(inst.kind, inst.part, names[key]))
+    lines.append("  <!-- assembly: one macro call per part instance, in the order of building -->")
+    for inst in instances:
+        xyz, rpy = _origin(inst.T)
+        attrs = {"name": inst.name}
+        if inst.kind == "base_mount":
+            attrs["xyz"] = xyz
+        else:
+            attrs["parent"] = inst.parent
+            if inst.kind == "module":
+                attrs["joint"] = inst.joint
+            attrs |= {"xyz": xyz, "rpy": rpy}
+            if is_continuous(inst.part):
+                attrs["length"] = fmt(inst.length)
+        call = " ".join(f'{k}="{v}"' for k, v in attrs.items())
+        lines += [f"  <!-- {inst.comment} -->", f"  <xacro:{names[(inst.kind, inst.part.id)]} {call}/>"]
+    lines += _tool(assembly, payload, len(instances) + 1)
+    lines.append("</robot>")
+    return "\n".join(lines) + "\n"
+
+
+def expand_xacro(document: str) -> str:
+    """Expand a xacro document (text, no includes needed) to URDF text with the xacro package.
+
+    Raises ``xacro.XacroException`` on an undefined macro, property or a bad expression.
+    """
+    with _XACRO_LOCK:
+        xacro.init_stacks(None)
+        doc = xacro.parse(document)
+        xacro.process_doc(doc)
+    root = doc.documentElement
+    if root.hasAttribute("xmlns:xacro"):
+        root.removeAttribute("xmlns:xacro")
+    _strip_blank_text(root)  # the macro bodies leave their indentation behind
+    return doc.toprettyxml(indent="  ")
+
+
+def _strip_blank_text(node: xml.dom.minidom.Node) -> None:
+    for child in list(node.childNodes):
+        if child.nodeType == child.TEXT_NODE and not child.data.strip():
+            node.removeChild(child)
+        else:
+            _strip_blank_text(child)
