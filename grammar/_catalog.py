@@ -7,6 +7,7 @@ inside are SI (m, kg, rad, N m); files may write angles in degrees (keys ending 
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -97,6 +98,11 @@ class Part:
 
     def inertial(self, length: float = 0.0) -> Inertial:
         """Mass, centre of mass and inertia at link ``length`` [m]."""
+        # Every candidate of a search asks again for the same parts: the entries are frozen, so
+        # the answer can be kept.
+        return _inertial(self, float(length))
+
+    def _compute_inertial(self, length: float) -> Inertial:
         sized = [b.at(length) for b in self.boxes]
         volumes = np.array([float(np.prod(s)) for s, _ in sized])
         total_volume = float(volumes.sum())
@@ -118,6 +124,11 @@ class Part:
                 m = mass * v / total_volume
                 inertia += shift_inertia(box_inertia(m, s), m, c - com)
         return Inertial(float(mass), tuple(com), tuple(map(tuple, inertia)))
+
+
+@functools.lru_cache(maxsize=4096)
+def _inertial(part: Part, length: float) -> Inertial:
+    return part._compute_inertial(length)
 
 
 @dataclass(frozen=True)
