@@ -1,0 +1,128 @@
+"""Evaluating one candidate design: derive, check overlaps, then IK and torque at every target.
+
+Overlapping designs never reach the IK: their objectives are placeholders and the overlap
+violation makes them infeasible. Any failure inside one candidate becomes a result with a reason.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from grammar import Assembly, GrammarError, Grammar, check_overlaps, derive
+
+from ._design import Design
+from ._task import Task
+
+
+#: Objectives are kept to 1e-9 (m for E_x, N m for E_tau).
+OBJECTIVE_RESOLUTION = 1e-9
+
+
+@dataclass(frozen=True)
+class TargetResult:
+    """IK at one target: q [rad], reached position [m], position error [m], torque [N m]."""
+
+    position: tuple[float, ...]
+    q: tuple[float, ...]
+    reached: tuple[float, ...]
+    error: float
+    torque: tuple[float, ...]
+
+
+@dataclass(frozen=True)
+class CandidateResult:
+    """What the search records of one candidate.
+
+    Attributes:
+        ok: False when the candidate could not be evaluated (``reason`` says why).
+        violation: overlap violation [m], 0 when no parts overlap.
+        overlaps: (part_a, part_b, depth [m]) of the overlapping pairs.
+        e_x: sum of position errors [m]; e_tau: sum of torque norms [N m] (placeholders when
+            the design overlaps: the distances from the base to the targets, and 0).
+        rating_excess: the largest |tau| above a joint's rated torque [N m]; <= 0 within rating.
+        targets: per-target IK results (empty when the IK did not run).
+    """
+
+    ok: bool
+    violation: float
+    overlaps: tuple[tuple[str, str, float], ...]
+    e_x: float
+    e_tau: float
+    rating_excess: float
+    targets: tuple[TargetResult, ...]
+    reason: str = ""
+
+    @property
+    def feasible(self) -> bool:
+        return self.ok and self.violation <= 0.0
+
+    @property
+    def within_rating(self) -> bool:
+        return self.rating_excess <= 0.0
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "ok": self.ok,
+            "violation": self.violation,
+            "overlaps": [list(o) for o in self.overlaps],
+            "e_x": self.e_x,
+            "e_tau": self.e_tau,
+            "rating_excess": self.rating_excess,
+            "targets": [t.__dict__ for t in self.targets],
+            "reason": self.reason,
+        }
+
+    @classmethod
+    def from_json(cls, data: dict[str, Any]) -> "CandidateResult":
+        targets = tuple(TargetResult(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in t.items()})
+                        for t in data["targets"])
+        return cls(data["ok"], data["violation"], tuple(tuple(o) for o in data["overlaps"]), data["e_x"],
+                   data["e_tau"], data["rating_excess"], targets, data.get("reason", ""))
+
+
+def build(grammar: Grammar, design: Design) -> Assembly:
+    """The assembly of a design (raises DerivationError for a choice that does not apply)."""
+    return derive(grammar, design.derivation, design.base_xyz)
+
+
+def evaluate_design(grammar: Grammar, task: Task, design: Design) -> CandidateResult:
+    """Evaluate one design for a task; never raises for a problem of the candidate itself."""
+    from ._evaluate import Target, evaluate
+
+    base = np.asarray(design.base_xyz)
+    placeholder = float(sum(np.linalg.norm(t.position - base) for t in task.targets))
+    try:
+        assembly = build(grammar, design)
+    except GrammarError as exc:
+        return CandidateResult(False, 0.0, (), placeholder, 0.0, 0.0, (), f"derivation: {exc}")
+    chain = assembly.chain().with_payload(task.payload)
+    report = check_overlaps(assembly, chain=chain)
+    overlaps = tuple((o.part_a, o.part_b, float(o.depth)) for o in report.overlaps)
+    if report.violation > 0.0:
+        return CandidateResult(True, float(report.violation), overlaps, placeholder, 0.0, 0.0, ())
+    targets = [Target(t.position, rotation=t.rotation, axis=t.axis) for t in task.targets]
+    result = evaluate(chain, targets)
+    if not result.ok:
+        return CandidateResult(False, 0.0, (), placeholder, 0.0, 0.0, (), f"evaluation: {result.reason}")
+    effort = np.array([j.effort for j in chain.joints])
+    per_target = tuple(
+        TargetResult(
+            tuple(map(float, t.position)),
+            tuple(map(float, result.q[k])),
+            tuple(map(float, result.position[k])),
+            float(result.error[k]),
+            tuple(map(float, result.tau[k])),
+        )
+        for k, t in enumerate(task.targets)
+    )
+    excess = float(np.max(np.abs(result.tau) - effort))
+    return CandidateResult(True, 0.0, (), _resolve(result.E_x), _resolve(result.E_tau), excess, per_target)
+
+
+def _resolve(value: float) -> float:
+    """Round an objective to OBJECTIVE_RESOLUTION: below it the IK and the float sums are noise,
+    and a yaw arm's 2e-17 N m must tie with another's 0, not keep a dominated design on the front."""
+    return round(float(value) / OBJECTIVE_RESOLUTION) * OBJECTIVE_RESOLUTION

@@ -1,0 +1,88 @@
+"""The search space: a grammar derivation and a base position, as Optuna parameters.
+
+Parameter names are shared across joint counts (``link_1`` is joint 1's connection whatever the
+number of joints), so one multivariate TPE study with ``group=True`` learns across them:
+
+- ``joints``             the joint count (only when the task explores several);
+- ``base``               the base mount; ``base_x``, ``base_y``, ``base_z`` its position [m];
+- ``link_<i>``           the connection after joint ``i`` (``i < N``); ``end`` the last one;
+- ``length_<i>``         for a continuous attachment on joint ``i``, its length as a fraction
+                         of the attachment's range (so one distribution serves all attachments).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from typing import Any
+
+import optuna
+
+from grammar import Derivation, Grammar
+
+from ._task import Task
+
+
+@dataclass(frozen=True)
+class Design:
+    """One candidate: the choices and where the base stands.
+
+    Attributes:
+        derivation: the grammar derivation.
+        base_xyz: base position in the world [m].
+    """
+
+    derivation: Derivation
+    base_xyz: tuple[float, float, float]
+
+    @property
+    def joints(self) -> int:
+        return self.derivation.joints
+
+    def key(self) -> str:
+        """Identity for "already evaluated": the derivation and the base to 0.1 mm."""
+        return json.dumps([self.derivation.key(), [round(v, 4) for v in self.base_xyz]])
+
+    def to_json(self) -> dict[str, Any]:
+        d = self.derivation
+        return {"base": d.base, "links": list(d.links), "lengths": list(d.lengths), "base_xyz": list(self.base_xyz)}
+
+    @classmethod
+    def from_json(cls, data: dict[str, Any]) -> "Design":
+        derivation = Derivation(data["base"], tuple(data["links"]), tuple(data["lengths"]))
+        return cls(derivation, tuple(float(v) for v in data["base_xyz"]))
+
+
+class DesignSpace:
+    """Maps Optuna trials to designs for one task and grammar."""
+
+    def __init__(self, grammar: Grammar, task: Task) -> None:
+        self.grammar = grammar
+        self.task = task
+        self._connections = list(grammar.connections)
+        self._ends = list(grammar.ends)
+        self._bases = list(grammar.bases)
+
+    def suggest(self, trial: optuna.Trial) -> Design:
+        """Draw one design; continuous lengths only for joints whose attachment has one."""
+        joints = self.task.joints
+        n = joints[0] if len(joints) == 1 else int(trial.suggest_categorical("joints", list(joints)))
+        base = self._bases[0] if len(self._bases) == 1 else trial.suggest_categorical("base", self._bases)
+        xyz = []
+        for axis, (low, high) in zip("xyz", self.task.base_ranges):
+            xyz.append(low if low == high else trial.suggest_float(f"base_{axis}", low, high))
+        links: list[str] = []
+        lengths: list[float | None] = []
+        for i in range(1, n + 1):
+            if i < n:
+                link = trial.suggest_categorical(f"link_{i}", self._connections)
+            else:
+                link = trial.suggest_categorical("end", self._ends)
+            links.append(link)
+            attachment = self.grammar.attachment_of(link)
+            if attachment.length is None:
+                lengths.append(None)
+            else:
+                low, high = attachment.length
+                lengths.append(low + (high - low) * trial.suggest_float(f"length_{i}", 0.0, 1.0))
+        return Design(Derivation(base, tuple(links), tuple(lengths)), (xyz[0], xyz[1], xyz[2]))

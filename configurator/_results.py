@@ -1,0 +1,145 @@
+"""What a run leaves in its folder: trials.csv, pareto.json, designs/ and pareto.png.
+
+Every file is written to a temporary name and renamed into place, so a reader (or an
+interrupted run) never sees half a file.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Iterable
+
+import optuna
+
+from grammar import Grammar, expand_xacro, xacro_document
+
+from ._candidate import CandidateResult, build
+from ._design import Design
+from ._pareto import non_dominated
+from ._search import ATTR_DESIGN, ATTR_RESULT
+from ._task import Task
+
+
+@dataclass(frozen=True)
+class TrialRecord:
+    """One finished trial as the outputs see it."""
+
+    number: int
+    state: str
+    design: Design | None
+    result: CandidateResult | None
+    params: dict[str, Any]
+
+    @property
+    def feasible(self) -> bool:
+        return self.state == "COMPLETE" and self.result is not None and self.result.feasible
+
+    @property
+    def joints(self) -> int | None:
+        return None if self.design is None else self.design.joints
+
+
+def records(study: optuna.Study) -> list[TrialRecord]:
+    """Finished trials in trial-number order."""
+    out = []
+    for t in study.get_trials(deepcopy=False):
+        if t.state == optuna.trial.TrialState.RUNNING or t.state == optuna.trial.TrialState.WAITING:
+            continue
+        design = Design.from_json(t.user_attrs[ATTR_DESIGN]) if ATTR_DESIGN in t.user_attrs else None
+        result = CandidateResult.from_json(t.user_attrs[ATTR_RESULT]) if ATTR_RESULT in t.user_attrs else None
+        out.append(TrialRecord(t.number, t.state.name, design, result, dict(t.params)))
+    return sorted(out, key=lambda r: r.number)
+
+
+def pareto_designs(rows: Iterable[TrialRecord], within_rating: bool = False) -> list[tuple[TrialRecord, bool]]:
+    """Feasible non-dominated designs of each joint count, each with whether it is overall non-dominated."""
+    # The same design drawn again is the same design: keep its first trial only.
+    feasible, seen = [], set()
+    for r in rows:
+        if r.feasible and (r.result.within_rating or not within_rating) and r.design.key() not in seen:
+            seen.add(r.design.key())
+            feasible.append(r)
+    chosen: list[TrialRecord] = []
+    for n in sorted({r.joints for r in feasible}):
+        group = [r for r in feasible if r.joints == n]
+        chosen += [group[i] for i in non_dominated([(r.result.e_x, r.result.e_tau) for r in group])]
+    overall = {feasible[i].number for i in non_dominated([(r.result.e_x, r.result.e_tau) for r in feasible])}
+    return [(r, r.number in overall) for r in sorted(chosen, key=lambda r: (r.joints, r.result.e_x))]
+
+
+def write_atomic(path: Path, text: str) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def trials_csv(rows: list[TrialRecord]) -> str:
+    names = sorted({k for r in rows for k in r.params})
+    buffer = io.StringIO()
+    writer = csv.writer(buffer, lineterminator="\n")
+    writer.writerow(["number", "state", "joints", "e_x", "e_tau", "feasible", "violation", "within_rating", "reason", *[f"param_{k}" for k in names]])
+    for r in rows:
+        res = r.result
+        writer.writerow([
+            r.number, r.state, r.joints if r.joints is not None else "",
+            "" if res is None else repr(res.e_x), "" if res is None else repr(res.e_tau),
+            r.feasible, "" if res is None else repr(res.violation),
+            "" if res is None or not res.targets else res.within_rating,
+            "" if res is None else res.reason,
+            *[r.params.get(k, "") for k in names],
+        ])
+    return buffer.getvalue()
+
+
+def _design_files(run_dir: Path, task: Task, grammar: Grammar, record: TrialRecord) -> dict[str, str]:
+    from grammar import assembly_instructions
+
+    assembly = build(grammar, record.design)
+    document = xacro_document(assembly, task.payload)
+    stem = f"designs/trial-{record.number}"
+    files = {f"{stem}.urdf.xacro": document, f"{stem}.urdf": expand_xacro(document),
+             f"{stem}.md": assembly_instructions(document, title=f"{task.name}: trial {record.number}")}
+    for rel, text in files.items():
+        write_atomic(run_dir / rel, text)
+    return {"xacro": f"{stem}.urdf.xacro", "urdf": f"{stem}.urdf", "instructions": f"{stem}.md"}
+
+
+def pareto_json(run_dir: Path, task: Task, grammar: Grammar, rows: list[TrialRecord]) -> dict[str, Any]:
+    designs = []
+    for record, overall in pareto_designs(rows, task.within_rating):
+        res = record.result
+        names = [f"joint_{i}" for i in range(1, record.joints + 1)]
+        designs.append({
+            "trial": record.number,
+            "joints": record.joints,
+            "e_x": res.e_x,
+            "e_tau": res.e_tau,
+            "overall": overall,
+            "within_rating": res.within_rating,
+            **_design_files(run_dir, task, grammar, record),
+            "design": record.design.to_json(),
+            "targets": [
+                {"position": list(t.position), "reached": list(t.reached), "error": t.error,
+                 "q": dict(zip(names, t.q)), "torque": dict(zip(names, t.torque))}
+                for t in res.targets
+            ],
+        })
+    return {"task": task.name, "catalog": str(grammar.catalog.path), "trials": len(rows), "designs": designs}
+
+
+def write_outputs(run_dir: Path, task: Task, grammar: Grammar, study: optuna.Study) -> dict[str, Any]:
+    """Write every output of a run from its study; returns the pareto.json content."""
+    from ._plot import pareto_plot
+
+    rows = records(study)
+    write_atomic(run_dir / "trials.csv", trials_csv(rows))
+    front = pareto_json(run_dir, task, grammar, rows)
+    write_atomic(run_dir / "pareto.json", json.dumps(front, indent=1))
+    pareto_plot(run_dir / "pareto.png", task, rows, front)
+    return front

@@ -1,0 +1,189 @@
+"""The search end to end: fronts against brute force, exhaustive enumeration, URDFs against
+pinocchio, seeds, resuming, and candidates that fail alone."""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from configurator._candidate import evaluate_design
+from configurator._cli import main
+from configurator._design import Design
+from configurator._pareto import non_dominated
+from configurator._task import load_task
+from grammar import CATALOG_DIR, Grammar, load_catalog
+
+TINY_CATALOG = (CATALOG_DIR / "actuator_module.toml").read_text().split("# Attachment 1 on either shaft end")[0] + """
+[[connections]]
+id = "a1"
+attachment = "attachment_1"
+mounts = ["shaft_a"]
+next = [{ name = "r0", quarter_turns = [0, 0, 0] }, { name = "r90", quarter_turns = [0, 0, 1] }]
+
+[[connections]]
+id = "a2"
+attachment = "attachment_2_straight_100"
+mounts = ["both_ends"]
+next = [{ name = "r0", quarter_turns = [0, 0, 0] }]
+"""
+
+TASK = """
+name = "{name}"
+catalog = "{catalog}"
+[base]
+x = {x}
+y = [0.0, 0.0]
+z = [0.0, 0.0]
+[search]
+joints = {joints}
+trials = {trials}
+seed = 3
+[payload]
+mass = 0.2
+[[targets]]
+position = [0.15, 0.05, 0.30]
+[[targets]]
+position = [0.10, 0.20, 0.25]
+[[targets]]
+position = [0.0, 0.1, 0.4]
+"""
+
+
+def _task(tmp_path: Path, *, catalog: str = "actuator_module", x: str = "[-0.2, 0.0]", joints: str = "[2, 3]",
+          trials: int = 40, name: str = "t") -> Path:
+    path = tmp_path / f"{name}.toml"
+    path.write_text(TASK.format(name=name, catalog=catalog, x=x, joints=joints, trials=trials))
+    return path
+
+
+def _solve(task: Path, out: Path, *flags: str) -> dict:
+    assert main(["solve", str(task), "--out", str(out), "--quiet", "--no-recording", *flags]) == 0
+    return json.loads((out / "pareto.json").read_text())
+
+
+def _rows(out: Path) -> list[dict]:
+    with open(out / "trials.csv") as f:
+        return list(csv.DictReader(f))
+
+
+@pytest.fixture(scope="module")
+def small_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict]:
+    tmp = tmp_path_factory.mktemp("run")
+    out = tmp / "out"
+    return out, _solve(_task(tmp), out)
+
+
+def test_outputs_have_the_documented_shape(small_run: tuple[Path, dict]) -> None:
+    out, front = small_run
+    assert set(front) >= {"task", "catalog", "trials", "designs"} and front["trials"] == 40
+    assert front["designs"]
+    for d in front["designs"]:
+        assert set(d) >= {"trial", "joints", "e_x", "e_tau", "overall", "urdf", "xacro", "instructions", "targets"}
+        for key in ("urdf", "xacro", "instructions"):
+            assert (out / d[key]).is_file()
+        for t in d["targets"]:
+            assert list(t["q"]) == [f"joint_{i}" for i in range(1, d["joints"] + 1)]
+            assert list(t["torque"]) == list(t["q"])
+    assert (out / "pareto.png").stat().st_size > 1000
+    assert len(_rows(out)) == 40
+
+
+def test_front_equals_brute_force_of_the_trials(small_run: tuple[Path, dict]) -> None:
+    out, front = small_run
+    rows, seen = [], set()
+    for r in _rows(out):
+        design = tuple(v for k, v in r.items() if k.startswith("param_"))
+        if r["feasible"] == "True" and design not in seen:
+            seen.add(design)
+            rows.append(r)
+    expected = set()
+    for n in {r["joints"] for r in rows}:
+        group = [r for r in rows if r["joints"] == n]
+        points = [(float(r["e_x"]), float(r["e_tau"])) for r in group]
+        expected |= {int(group[i]["number"]) for i in non_dominated(points)}
+    assert {d["trial"] for d in front["designs"]} == expected
+    overall = {int(rows[i]["number"]) for i in non_dominated([(float(r["e_x"]), float(r["e_tau"])) for r in rows])}
+    assert {d["trial"] for d in front["designs"] if d["overall"]} == overall
+
+
+def test_urdf_of_every_design_reproduces_the_reported_numbers(small_run: tuple[Path, dict]) -> None:
+    out, front = small_run
+    for d in front["designs"]:
+        model = pin.buildModelFromUrdf(str(out / d["urdf"]))
+        data = model.createData()
+        frame = model.getFrameId("end_effector")
+        assert [model.names[i] for i in range(1, model.njoints)] == list(d["targets"][0]["q"])
+        e_x = e_tau = 0.0
+        for t in d["targets"]:
+            q = np.array(list(t["q"].values()))
+            pin.framesForwardKinematics(model, data, q)
+            reached = data.oMf[frame].translation
+            assert reached == pytest.approx(t["reached"], abs=1e-9)
+            error = np.linalg.norm(reached - np.array(t["position"]))
+            assert error == pytest.approx(t["error"], abs=1e-9)
+            tau = pin.computeGeneralizedGravity(model, data, q)
+            assert tau == pytest.approx(list(t["torque"].values()), abs=1e-9)
+            e_x, e_tau = e_x + error, e_tau + np.linalg.norm(tau)
+        assert e_x == pytest.approx(d["e_x"], abs=1e-9) and e_tau == pytest.approx(d["e_tau"], abs=1e-9)
+
+
+def test_same_seed_same_trials(tmp_path: Path) -> None:
+    task = _task(tmp_path, trials=15)
+    _solve(task, tmp_path / "a")
+    _solve(task, tmp_path / "b")
+    assert _rows(tmp_path / "a") == _rows(tmp_path / "b")
+
+
+def test_resuming_adds_trials_and_evaluates_nothing_twice(tmp_path: Path) -> None:
+    task = _task(tmp_path, trials=12)
+    _solve(task, tmp_path / "r")
+    first = _rows(tmp_path / "r")
+    front = _solve(task, tmp_path / "r")
+    rows = _rows(tmp_path / "r")
+    assert front["trials"] == 24 and len(rows) == 24
+    assert rows[:12] == first
+
+
+def test_search_finds_the_whole_true_front_of_a_tiny_grammar(tmp_path: Path) -> None:
+    (tmp_path / "tiny.toml").write_text(TINY_CATALOG)
+    path = _task(tmp_path, catalog="tiny.toml", x="[0.0, 0.0]", joints="[1, 2]", trials=80)
+    grammar = Grammar(load_catalog(tmp_path / "tiny.toml"))
+    assert grammar.count(1) + grammar.count(2) == 16
+    task = load_task(path)
+    truth = []
+    for n in (1, 2):
+        for d in grammar.enumerate(n):
+            r = evaluate_design(grammar, task, Design(d, (0.0, 0.0, 0.0)))
+            if r.feasible:
+                truth.append((n, r.e_x, r.e_tau))
+    expected = set()
+    for n in (1, 2):
+        pts = [(x, t) for m, x, t in truth if m == n]
+        expected |= {(n, *pts[i]) for i in non_dominated(pts)}
+    front = _solve(path, tmp_path / "tiny")
+    found = {(d["joints"], d["e_x"], d["e_tau"]) for d in front["designs"]}
+    assert found == expected
+
+
+def test_a_failing_candidate_fails_alone(tmp_path: Path) -> None:
+    # Two module types; "a1" only fits module "m_a", so a derivation putting it after module
+    # "m_b" cannot be built: those candidates fail, the others are evaluated.
+    text = TINY_CATALOG.replace('[[modules]]\nid = "actuator_module"', '[[modules]]\nid = "m_a"', 1)
+    module = text[text.index('[[modules]]'):text.index('[[attachments]]')]
+    other = module.replace('id = "m_a"', 'id = "m_b"').replace("shaft_a = ", "shaft_c = ")
+    text = text.replace(module, module + other).replace('mounts = ["both_ends"]\n', 'mounts = ["both_ends"]\nnext_module = "m_b"\n')
+    text = text.replace('id = "a1"\n', 'id = "a1"\nnext_module = "m_a"\n').replace('[[base_mounts]]\nid = "upright"', '[[base_mounts]]\nid = "upright"\nmodule = "m_b"')
+    text = text.replace('[[base_mounts]]\nid = "side"', '[[base_mounts]]\nid = "side"\nmodule = "m_a"')
+    (tmp_path / "two.toml").write_text(text)
+    path = _task(tmp_path, catalog="two.toml", joints="[2]", trials=30)
+    front = _solve(path, tmp_path / "two")
+    rows = _rows(tmp_path / "two")
+    states = {r["state"] for r in rows}
+    assert states == {"COMPLETE", "FAIL"}
+    assert all("derivation" in r["reason"] for r in rows if r["state"] == "FAIL")
+    assert front["designs"]

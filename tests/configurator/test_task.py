@@ -1,0 +1,100 @@
+"""Task files: every example loads; every kind of bad input is one stderr line and exit 2."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from configurator._cli import main
+from configurator._task import load_task
+
+ROOT = Path(__file__).resolve().parents[2]
+EXAMPLES = sorted((ROOT / "examples").glob("*.toml"))
+
+GOOD = """
+name = "t"
+catalog = "actuator_module"
+[base]
+x = [-1.0, 0.0]
+y = [-1.0, 1.0]
+z = [0.0, 0.0]
+[search]
+joints = [2, 3]
+trials = 5
+seed = 1
+[payload]
+mass = 0.5
+[[targets]]
+position = [0.2, 0.0, 0.3]
+[[targets]]
+position = [0.2, 0.1, 0.3]
+axis = [0, 0, 2]
+"""
+
+
+@pytest.mark.parametrize("path", EXAMPLES, ids=[p.stem for p in EXAMPLES])
+def test_examples_load(path: Path) -> None:
+    task = load_task(path)
+    assert task.targets and task.trials > 0 and task.catalog_path.is_file()
+
+
+def test_good_task_values(tmp_path: Path) -> None:
+    (tmp_path / "t.toml").write_text(GOOD)
+    task = load_task(tmp_path / "t.toml")
+    assert task.joints == (2, 3) and task.trials == 5 and task.seed == 1 and task.payload == 0.5
+    assert task.base_ranges == ((-1.0, 0.0), (-1.0, 1.0), (0.0, 0.0))
+    assert task.targets[1].axis == pytest.approx(np.array([0, 0, 1.0]))
+
+
+BAD = {
+    "malformed": (("[search]", "[search"), "t.toml", "malformed TOML"),
+    "unknown key": (("seed = 1", "seed = 1\nspeed = 2"), "search: speed", "allowed keys are joints, trials, seed, within_rating"),
+    "missing key": (("trials = 5\n", ""), "search: trials", "is required"),
+    "inverted range": (("x = [-1.0, 0.0]", "x = [0.0, -1.0]"), "base: x", "low <= high must hold, got low=0, high=-1"),
+    "nan": (("mass = 0.5", "mass = nan"), "payload: mass", "finite"),
+    "no targets": (("[[targets]]\nposition = [0.2, 0.0, 0.3]\n[[targets]]\nposition = [0.2, 0.1, 0.3]\naxis = [0, 0, 2]\n", ""), "targets", "at least one"),
+    "non-positive trials": (("trials = 5", "trials = 0"), "search: trials", "must be >= 1"),
+    "unknown catalog": (('catalog = "actuator_module"', 'catalog = "lego"'), "catalog", "must name a catalog"),
+    "bad joints": (("joints = [2, 3]", "joints = [0]"), "search: joints", "must be >= 1"),
+    "zero axis": (("axis = [0, 0, 2]", "axis = [0, 0, 0]"), "targets[1]: axis", "non-zero"),
+}
+
+
+@pytest.mark.parametrize("case", BAD, ids=list(BAD))
+def test_bad_task_is_one_line_exit_2_and_writes_nothing(tmp_path: Path, capsys: pytest.CaptureFixture, case: str) -> None:
+    (old, new), where, rule = BAD[case]
+    assert old in GOOD
+    path = tmp_path / "t.toml"
+    path.write_text(GOOD.replace(old, new, 1))
+    out = tmp_path / "run"
+    assert main(["solve", str(path), "--out", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("configurator: ") and str(path) in err
+    assert where in err and rule in err, err
+    assert not out.exists()
+
+
+@pytest.mark.parametrize(
+    "flags, rule",
+    [(["--trials", "0"], "--trials: must be >= 1"), (["--joints", "a,b"], "--joints"), (["--workers", "0"], "--workers")],
+)
+def test_bad_flags(tmp_path: Path, capsys: pytest.CaptureFixture, flags: list[str], rule: str) -> None:
+    (tmp_path / "t.toml").write_text(GOOD)
+    out = tmp_path / "run"
+    assert main(["solve", str(tmp_path / "t.toml"), "--out", str(out), "--quiet", *flags]) == 2
+    assert rule in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_bad_input_from_the_shell_has_no_traceback(tmp_path: Path) -> None:
+    path = tmp_path / "t.toml"
+    path.write_text(GOOD.replace("trials = 5", "trials = -3"))
+    proc = subprocess.run([sys.executable, "-m", "configurator._cli", "solve", str(path), "--out", str(tmp_path / "r")],
+                          capture_output=True, text=True)
+    assert proc.returncode == 2
+    assert proc.stderr.strip().count("\n") == 0 and "Traceback" not in proc.stderr
+    assert "search: trials: must be >= 1, got -3" in proc.stderr
