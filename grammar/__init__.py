@@ -22,6 +22,7 @@ from ._catalog import (
 from ._chain import GRAVITY, ChainBody, ChainJoint, SerialChain
 from ._errors import CatalogError, DerivationError, GrammarError
 from ._grammar import END, START, Derivation, End, Grammar
+from ._instructions import assembly_instructions
 from ._overlap import Overlap, OverlapReport, check_overlaps
 from ._urdf import expand_xacro, urdf_string, xacro_document
 from ._xacro_macros import VELOCITY_LIMIT
@@ -53,6 +54,7 @@ __all__ = [
     "OverlapReport",
     "Pose",
     "SerialChain",
+    "assembly_instructions",
     "check_overlaps",
     "derive",
     "expand_xacro",

@@ -18,6 +18,7 @@ import re
 import threading
 import xml.dom.minidom
 from dataclasses import dataclass
+from xml.sax.saxutils import quoteattr
 
 import numpy as np
 import xacro
@@ -151,6 +152,12 @@ def xacro_document(assembly: Assembly, payload: float = 0.0) -> str:
     One ``<xacro:macro>`` per catalog part the assembly uses (geometry, inertial, and for a
     module its joint, inside), then the robot as one macro call per part instance in assembly
     order, each after a ``<!-- step k: ... -->`` comment. Expand with :func:`expand_xacro`.
+
+    The document also carries what the assembly instructions need and the URDF does not
+    (:func:`grammar.assembly_instructions` reads it back): each macro holds its catalog entry's
+    id, kind and description as unused xacro properties, and each call passes informative
+    arguments the template ignores: ``mass_kg`` (every part), ``mount`` (attachments),
+    ``connection``, ``placement`` and ``placement_rpy`` (modules on an attachment).
     """
     names = macro_names(assembly.grammar.catalog)
     instances = _instances(assembly)
@@ -175,11 +182,31 @@ def xacro_document(assembly: Assembly, payload: float = 0.0) -> str:
             attrs |= {"xyz": xyz, "rpy": rpy}
             if is_continuous(inst.part):
                 attrs["length"] = fmt(inst.length)
-        call = " ".join(f'{k}="{v}"' for k, v in attrs.items())
+        attrs |= _info(assembly, inst)
+        call = " ".join(f'{k}={quoteattr(v)}' for k, v in attrs.items())
         lines += [f"  <!-- {inst.comment} -->", f"  <xacro:{names[(inst.kind, inst.part.id)]} {call}/>"]
     lines += _tool(assembly, payload, len(instances) + 1)
     lines.append("</robot>")
     return "\n".join(lines) + "\n"
+
+
+def _info(assembly: Assembly, inst: _Instance) -> dict[str, str]:
+    """The informative macro arguments of one call (see ``INFO_PARAMS``): what the assembly
+    instructions read and the URDF does not need."""
+    info: dict[str, str] = {}
+    g = assembly.graph
+    if inst.kind == "attachment":
+        info["mount"] = g.nodes[inst.name]["mount"]
+    elif inst.kind == "module" and inst.parent != "base":
+        cid = g.edges[inst.parent, inst.name]["connection"]
+        connection = assembly.grammar.connection(cid)
+        # Ids of expanded entries end in /<mount>/<placement>; a one-way entry keeps its bare id.
+        info["connection"] = cid
+        info["placement"] = cid.rsplit("/", 1)[1] if "/" in cid else ""
+        info["placement_rpy"] = vec(rpy_from_rotation(connection.placement.matrix()[:3, :3]))
+    info["mass_kg"] = fmt(inst.part.inertial(inst.length or 0.0).mass)
+    # xacro evaluates call arguments: keep a "${" or "$(" in a catalog name literal.
+    return {k: re.sub(r"(\$+)(?=[{(])", r"$\1", v) for k, v in info.items()}
 
 
 def expand_xacro(document: str) -> str:

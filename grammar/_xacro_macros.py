@@ -20,6 +20,7 @@ from __future__ import annotations
 import keyword
 import re
 from typing import Iterable, Sequence
+from xml.sax.saxutils import quoteattr
 
 from ._catalog import Attachment, Catalog, Module, Part
 from ._spatial import rpy_from_rotation
@@ -144,13 +145,29 @@ def macro_names(catalog: Catalog) -> dict[tuple[str, str], str]:
     return out
 
 
+#: Macro parameters that only inform the reader (the assembly instructions): the template does
+#: not use them, so they change nothing in the expanded URDF. Per part kind, with defaults.
+INFO_PARAMS = {
+    # mass_kg: this instance's mass [kg] (a continuous part's depends on its length).
+    "base_mount": ("mass_kg:=0",),
+    # connection: the connection id that joins it to the attachment below it; placement: the
+    # placement's name and its pose in the face frame (rpy [rad]); "" for the first module.
+    "module": ("connection:=''", "placement:=''", "placement_rpy:=''", "mass_kg:=0"),
+    # mount: the mount of the carrying module it sits on.
+    "attachment": ("mount:=''", "mass_kg:=0"),
+}
+
+
 def macro_params(kind: str, part: Part) -> str:
-    """The macro's parameters: where the part goes, and the length of a continuous attachment."""
+    """The macro's parameters: where the part goes, the length of a continuous attachment, and
+    the informative :data:`INFO_PARAMS` (with defaults, so a call may leave them out)."""
     if kind == "base_mount":
-        return "name xyz"
-    if kind == "module":
-        return "name parent joint xyz rpy"
-    return "name parent xyz rpy length" if is_continuous(part) else "name parent xyz rpy"
+        placed = "name xyz"
+    elif kind == "module":
+        placed = "name parent joint xyz rpy"
+    else:
+        placed = "name parent xyz rpy length" if is_continuous(part) else "name parent xyz rpy"
+    return " ".join((placed, *INFO_PARAMS[kind]))
 
 
 def macro_xml(kind: str, part: Part, macro: str) -> str:
@@ -162,7 +179,13 @@ def macro_xml(kind: str, part: Part, macro: str) -> str:
     body = part_xml(kind, part, inertial, boxes, name="${name}", parent="${parent}", joint="${joint}",
                     xyz="${xyz}", rpy="${rpy}")
     description = comment_text(part.description or part.id)
-    lines = [f'  <xacro:macro name="{macro}" params="{macro_params(kind, part)}">', f"    <!-- {description} -->"]
+    # The catalog entry, for readers of the document: lazy xacro properties that nothing
+    # evaluates, so they emit nothing. They come before the description comment because xacro
+    # drops the comments right before a property.
+    info = {"catalog_id": part.id, "catalog_kind": kind, "catalog_description": part.description}
+    lines = [f'  <xacro:macro name="{macro}" params="{macro_params(kind, part)}">']
+    lines += [f'    <xacro:property name="{n}" value={quoteattr(v)}/>' for n, v in info.items()]
+    lines.append(f"    <!-- {description} -->")
     lines += [f'    <xacro:property name="{n}" value="${{{v}}}"/>' for n, v in prelude]
     lines += ["  " + line for line in body.split("\n")]
     lines.append("  </xacro:macro>")
