@@ -16,9 +16,8 @@ from ._catalog import (
     JointSpec,
     Module,
     Pose,
-    load_catalog,
-    resolve_catalog_path,
 )
+from ._catalog_load import load_catalog, resolve_catalog_path
 from ._chain import GRAVITY, ChainBody, ChainJoint, SerialChain
 from ._errors import CatalogError, DerivationError, GrammarError
 from ._grammar import END, START, Derivation, End, Grammar
