@@ -1,0 +1,573 @@
+"""The run's Rerun recording: every candidate of the study, browsable on the ``trial`` timeline.
+
+:func:`record_run` writes ``candidates.rrd`` from all finished trials of the study, so a resumed
+study's recording holds the old trials and the new ones; it writes a temporary file and renames
+it into place. The same study gives the same recording: no wall-clock timeline, no start-time
+property, a recording id made from the task and study names.
+
+Entity layout (the names are the constants below); everything temporal is on the sequence
+timeline ``trial`` (the Optuna trial number):
+
+- ``world/targets``, ``world/base_region`` (static): the task's targets (labelled ``target k``)
+  and the box of allowed base positions.
+- ``world/candidate``, cleared (recursively) at every trial before anything else, so a candidate
+  with fewer parts leaves nothing of an earlier one:
+
+  - ``pose_<k>``: the parts as boxes in their posture at target ``k`` (1-based, as the target
+    labels): one box per catalog box of each part instance;
+  - ``pose_zero`` instead, when the IK did not run (overlapping or failed designs): the zero
+    posture, the overlapping parts in red;
+  - ``errors``: a line from each target to the point reached (green within 1 mm, else red);
+    ``reached``: those points; ``base``: where the base stands.
+
+- ``instructions``: one markdown document per trial: a summary (joints, E_x, E_tau, or why the
+  candidate was rejected) and its assembly instructions.
+- ``front/candidates``: one point per feasible trial in (E_x, E_tau), coloured by joint count;
+  the blueprint shows it from -inf to the time cursor. ``front/pareto`` and ``front/staircase``:
+  the non-dominated set after each trial, ``front/current``: the trial at the cursor (the
+  blueprint shows these at the cursor only). ``front/axes``, ``front/ticks`` (static): axes
+  labelled in physical units. Both objectives are divided by the reference point (1.1 x the
+  worst feasible value in the study) so the plot is square; E_tau points up.
+- ``history/e_x``, ``history/e_tau`` (per feasible trial) and ``history/hypervolume`` (after
+  every trial, as a fraction of the reference box): time series.
+
+Cost: the per-trial data is gathered in numpy arrays and sent with one ``send_columns`` call per
+entity and batch of :data:`BATCH_TRIALS` trials, not one ``log`` call per entity and trial.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import sys
+import uuid
+from collections import defaultdict
+from pathlib import Path
+from typing import Any, Iterable, Sequence
+
+import numpy as np
+import optuna
+import rerun as rr
+import rerun.blueprint as rrb
+
+from grammar import Assembly, Grammar, GrammarError
+
+from ._candidate import CandidateResult, build
+from ._design import Design
+from ._pareto import hypervolume, non_dominated
+from ._search import ATTR_DESIGN, ATTR_RESULT
+from ._task import Task
+
+APPLICATION_ID = "configurator"
+RECORDING_NAME = "candidates.rrd"
+TIMELINE = "trial"
+
+WORLD = "world"
+TARGETS = "world/targets"
+BASE_REGION = "world/base_region"
+CANDIDATE = "world/candidate"
+POSE = "world/candidate/pose_{k}"  # k = 1, 2, ...: the target number
+POSE_ZERO = "world/candidate/pose_zero"
+ERRORS = "world/candidate/errors"
+REACHED = "world/candidate/reached"
+BASE = "world/candidate/base"
+INSTRUCTIONS = "instructions"
+FRONT = "front"
+FRONT_CANDIDATES = "front/candidates"
+FRONT_PARETO = "front/pareto"
+FRONT_STAIRCASE = "front/staircase"
+FRONT_CURRENT = "front/current"
+FRONT_AXES = "front/axes"
+FRONT_TICKS = "front/ticks"
+HISTORY_E_X = "history/e_x"
+HISTORY_E_TAU = "history/e_tau"
+HISTORY_HYPERVOLUME = "history/hypervolume"
+
+#: Trials gathered before their columns are sent (bounds memory and chunk size).
+BATCH_TRIALS = 256
+#: A target counts as reached within this position error [m] (as ``Evaluation.reached``).
+REACHED_TOLERANCE = 1e-3
+#: Axis ticks of the front, as fractions of the reference point.
+TICKS = (0.0, 0.25, 0.5, 0.75, 1.0)
+
+#: Colours (RGB) of the 3D scene.
+MODULE_COLOR = (70, 110, 180)
+ATTACHMENT_COLOR = (235, 160, 50)
+BASE_COLOR = (120, 120, 120)
+OVERLAP_COLOR = (230, 30, 30)
+TARGET_COLOR = (40, 200, 90)
+MISSED_COLOR = (230, 60, 40)
+REGION_COLOR = (150, 150, 150)
+AXES_COLOR = (160, 160, 160)
+FRONT_COLOR = (20, 20, 20)
+#: Colours of joint counts 1, 2, ... on the front (then repeating).
+JOINT_COLORS = (
+    (31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189),
+    (140, 86, 75), (227, 119, 194), (127, 127, 127), (188, 189, 34), (23, 190, 207),
+)
+#: Sizes in UI points (Rerun reads negative radii as UI points).
+POINT_UI, FRONT_UI, CURRENT_UI, LINE_UI, MARK_UI = -3.0, -6.0, -9.0, -1.0, -5.0
+
+_BOX_FILL = rr.components.FillMode.TransparentFillMajorWireframe
+_KIND_COLORS = {"module": MODULE_COLOR, "attachment": ATTACHMENT_COLOR, "base_mount": BASE_COLOR}
+
+
+def packed(colors: Iterable[Sequence[int]]) -> np.ndarray:
+    """RGB(A) tuples as Rerun's packed 0xRRGGBBAA colours (uint32), cheaper to log than tuples."""
+    c = np.array([tuple(x) + (255,) * (4 - len(x)) for x in colors], dtype=np.uint32).reshape(-1, 4)
+    return (c[:, 0] << 24) | (c[:, 1] << 16) | (c[:, 2] << 8) | c[:, 3]
+
+
+_JOINT_PACKED = packed(JOINT_COLORS)
+_OVERLAP_PACKED, _TARGET_PACKED, _MISSED_PACKED, _FRONT_PACKED, _BASE_PACKED = packed(
+    [OVERLAP_COLOR, TARGET_COLOR, MISSED_COLOR, FRONT_COLOR, BASE_COLOR]
+)
+
+
+def quaternions_xyzw(R: np.ndarray) -> np.ndarray:
+    """(n, 4) unit quaternions (x, y, z, w) of (n, 3, 3) rotation matrices (Shepperd's method)."""
+    R = np.asarray(R, dtype=float).reshape(-1, 3, 3)
+    m00, m11, m22 = R[:, 0, 0], R[:, 1, 1], R[:, 2, 2]
+    # 4 q^2 of w, x, y, z: the largest gives its component by a square root, the others by division.
+    s = np.stack([1 + m00 + m11 + m22, 1 + m00 - m11 - m22, 1 - m00 + m11 - m22, 1 - m00 - m11 + m22], axis=1)
+    pick = np.argmax(s, axis=1)
+    r = 0.5 * np.sqrt(np.maximum(s[np.arange(len(R)), pick], 1e-300))
+    f = 0.25 / r
+    d21, d02, d10 = R[:, 2, 1] - R[:, 1, 2], R[:, 0, 2] - R[:, 2, 0], R[:, 1, 0] - R[:, 0, 1]
+    a01, a02, a12 = R[:, 0, 1] + R[:, 1, 0], R[:, 0, 2] + R[:, 2, 0], R[:, 1, 2] + R[:, 2, 1]
+    candidates = np.stack([
+        np.stack([d21 * f, d02 * f, d10 * f, r], axis=1),  # w largest
+        np.stack([r, a01 * f, a02 * f, d21 * f], axis=1),  # x largest
+        np.stack([a01 * f, r, a12 * f, d02 * f], axis=1),  # y largest
+        np.stack([a02 * f, a12 * f, r, d10 * f], axis=1),  # z largest
+    ])
+    q = candidates[pick, np.arange(len(R))]
+    return q / np.linalg.norm(q, axis=1, keepdims=True)
+
+
+class Geometry:
+    """The boxes of one assembly, ready to pose: one row per catalog box of each part instance.
+
+    Bodies without boxes (bare joints, the payload) have no row.
+    """
+
+    def __init__(self, assembly: Assembly, payload: float) -> None:
+        chain = assembly.chain().with_payload(payload)
+        self.chain = chain
+        owner, sizes, T_body_box, kinds = [], [], [], []
+        for i, body in enumerate(chain.bodies):
+            kind = assembly.graph.nodes[body.name]["kind"] if body.name in assembly.graph else "other"
+            for size, T in body.boxes:
+                owner.append(i)
+                sizes.append(size)
+                T_body_box.append(T)
+                kinds.append(kind)
+        self.owner = np.array(owner, dtype=int)
+        self.half_sizes = 0.5 * np.array(sizes, dtype=float).reshape(-1, 3)
+        self.names = [chain.bodies[i].name for i in owner]
+        self.labels = [f"{chain.bodies[i].name} ({chain.bodies[i].part})" for i in owner]
+        self.colors = packed(_KIND_COLORS.get(k, BASE_COLOR) for k in kinds)
+        joint_of = np.array([b.joint for b in chain.bodies], dtype=int)
+        T_joint_body = np.array([b.T_joint_body for b in chain.bodies], dtype=float).reshape(-1, 4, 4)
+        self._joint = joint_of[self.owner]
+        self._T_joint_box = T_joint_body[self.owner] @ np.array(T_body_box, dtype=float).reshape(-1, 4, 4)
+
+    def __len__(self) -> int:
+        return len(self.owner)
+
+    def box_poses(self, q: np.ndarray) -> np.ndarray:
+        """(P, B, 4, 4) world poses of the B boxes at P postures ``q`` (P, N) [rad].
+
+        The frames of :meth:`grammar.SerialChain.body_poses`, vectorised over the postures.
+        """
+        chain = self.chain
+        q = np.asarray(q, dtype=float).reshape(-1, chain.dof)
+        P = len(q)
+        frames = [np.broadcast_to(chain.T_world_base, (P, 4, 4))]
+        for i, joint in enumerate(chain.joints):
+            k = np.asarray(joint.axis, dtype=float)
+            K = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+            s, c = np.sin(q[:, i])[:, None, None], np.cos(q[:, i])[:, None, None]
+            R = np.zeros((P, 4, 4))
+            R[:, :3, :3] = np.eye(3) + s * K + (1.0 - c) * (K @ K)
+            R[:, 3, 3] = 1.0
+            frames.append(frames[-1] @ joint.T_parent_joint @ R)
+        return np.stack(frames, axis=1)[:, self._joint] @ self._T_joint_box
+
+
+class _Rows:
+    """Rows of one entity, sent as columns: per-instance fields (all of one length per row) and
+    per-row fields (one value per row)."""
+
+    def __init__(self, archetype: Any) -> None:
+        self.archetype = archetype
+        self._reset()
+
+    def _reset(self) -> None:
+        self.times: list[int] = []
+        self.lengths: list[int] = []
+        self.instance: dict[str, list[Any]] = defaultdict(list)
+        self.per_row: dict[str, list[Any]] = defaultdict(list)
+
+    def add(self, time: int, length: int, per_row: dict[str, Any] | None = None, **instance: Any) -> None:
+        self.times.append(time)
+        self.lengths.append(length)
+        for key, value in instance.items():
+            self.instance[key].append(value)
+        for key, value in (per_row or {}).items():
+            self.per_row[key].append(value)
+
+    def send(self, rec: rr.RecordingStream, path: str) -> None:
+        if not self.times:
+            return
+        columns: list[Any] = []
+        if self.instance:
+            joined = {k: _concatenate(v) for k, v in self.instance.items()}
+            columns += list(self.archetype.columns(**joined).partition(self.lengths))
+        if self.per_row:
+            columns += list(self.archetype.columns(**self.per_row))
+        rec.send_columns(path, indexes=[rr.TimeColumn(TIMELINE, sequence=self.times)], columns=columns)
+        self._reset()
+
+
+def _concatenate(values: list[Any]) -> Any:
+    if values and isinstance(values[0], np.ndarray):
+        return np.concatenate(values)
+    return [x for v in values for x in v]
+
+
+class _Front:
+    """The non-dominated feasible points so far, against a fixed reference point."""
+
+    def __init__(self, reference: tuple[float, float]) -> None:
+        self.reference = reference
+        self.points = np.zeros((0, 2))
+        self.trials: list[int] = []
+        self.hypervolume = 0.0  # fraction of the reference box
+
+    def add(self, e_x: float, e_tau: float, trial: int) -> bool:
+        """Add a point; True when the front changed."""
+        p = self.points
+        if len(p) and np.any((p[:, 0] <= e_x) & (p[:, 1] <= e_tau) & ((p[:, 0] < e_x) | (p[:, 1] < e_tau))):
+            return False
+        points = np.vstack([p, [e_x, e_tau]])
+        trials = self.trials + [trial]
+        keep = non_dominated(points)
+        order = sorted(keep, key=lambda i: (points[i, 0], points[i, 1]))
+        self.points, self.trials = points[order], [trials[i] for i in order]
+        ref = self.reference
+        self.hypervolume = hypervolume(self.points, ref) / (ref[0] * ref[1])
+        return True
+
+    def plot(self) -> np.ndarray:
+        """The front in plot coordinates, in order of E_x."""
+        return plot_xy(self.points, self.reference)
+
+
+def plot_xy(points: np.ndarray, reference: tuple[float, float]) -> np.ndarray:
+    """(E_x, E_tau) rows in the front's plot coordinates: divided by the reference, E_tau up
+    (the 2D view's y axis points down)."""
+    return np.asarray(points, dtype=float).reshape(-1, 2) / np.array([reference[0], -reference[1]])
+
+
+def _feasible(trial: optuna.trial.FrozenTrial, result: CandidateResult | None, task: Task) -> bool:
+    """On the front: completed, no overlap, and (if the task asks) within the modules' ratings."""
+    return (
+        trial.state == optuna.trial.TrialState.COMPLETE
+        and result is not None
+        and result.feasible
+        and math.isfinite(result.e_x)
+        and math.isfinite(result.e_tau)
+        and (result.within_rating or not task.within_rating)
+    )
+
+
+def finished_trials(study: optuna.Study) -> list[optuna.trial.FrozenTrial]:
+    """Every trial that is not running or waiting, in trial-number order."""
+    unfinished = (optuna.trial.TrialState.RUNNING, optuna.trial.TrialState.WAITING)
+    return sorted((t for t in study.get_trials(deepcopy=False) if t.state not in unfinished), key=lambda t: t.number)
+
+
+def _parsed(trial: optuna.trial.FrozenTrial) -> tuple[Design | None, CandidateResult | None]:
+    attrs = trial.user_attrs
+    design = Design.from_json(attrs[ATTR_DESIGN]) if ATTR_DESIGN in attrs else None
+    result = CandidateResult.from_json(attrs[ATTR_RESULT]) if ATTR_RESULT in attrs else None
+    return design, result
+
+
+def reference_point(rows: Iterable[tuple[CandidateResult, bool]]) -> tuple[float, float]:
+    """1.1 x the worst feasible (E_x, E_tau) (1 for an objective that is 0 throughout)."""
+    feasible = [r for r, ok in rows if ok]
+    worst = [max((getattr(r, k) for r in feasible), default=0.0) for k in ("e_x", "e_tau")]
+    return (1.1 * worst[0] if worst[0] > 0.0 else 1.0, 1.1 * worst[1] if worst[1] > 0.0 else 1.0)
+
+
+def blueprint() -> rrb.Blueprint:
+    """The default layout: scrubbing the ``trial`` timeline browses the candidates.
+
+    Left: the candidate at each target in 3D, above the histories of E_x, E_tau and the
+    hypervolume. Right: the front (every candidate up to the cursor, the front and the candidate
+    at the cursor) above the candidate's summary and assembly instructions.
+    """
+    up_to_cursor = rrb.VisibleTimeRange(
+        TIMELINE, start=rrb.TimeRangeBoundary.infinite(), end=rrb.TimeRangeBoundary.cursor_relative()
+    )
+    at_cursor = rrb.VisibleTimeRanges(
+        timeline=TIMELINE, start=rrb.TimeRangeBoundary.cursor_relative(), end=rrb.TimeRangeBoundary.cursor_relative()
+    )
+    front = rrb.Spatial2DView(
+        origin=FRONT,
+        name="Pareto front (E_x right, E_tau up)",
+        time_ranges=up_to_cursor,
+        visual_bounds=rrb.VisualBounds2D(x_range=[-0.15, 1.15], y_range=[-1.15, 0.15]),
+        overrides={f"/{p}": at_cursor for p in (FRONT_PARETO, FRONT_STAIRCASE, FRONT_CURRENT)},
+    )
+    histories = rrb.Horizontal(
+        rrb.TimeSeriesView(origin=HISTORY_E_X, name="E_x [m]"),
+        rrb.TimeSeriesView(origin=HISTORY_E_TAU, name="E_tau [N m]"),
+        rrb.TimeSeriesView(origin=HISTORY_HYPERVOLUME, name="hypervolume / reference box"),
+    )
+    return rrb.Blueprint(
+        rrb.Horizontal(
+            rrb.Vertical(rrb.Spatial3DView(origin=WORLD, name="Candidate at each target"), histories, row_shares=[3, 1]),
+            rrb.Vertical(front, rrb.TextDocumentView(origin=INSTRUCTIONS, name="Candidate"), row_shares=[1, 1]),
+            column_shares=[3, 2],
+        ),
+        rrb.TimePanel(timeline=TIMELINE),
+    )
+
+
+def _log_static(rec: rr.RecordingStream, task: Task, reference: tuple[float, float]) -> None:
+    positions = np.array([t.position for t in task.targets], dtype=float).reshape(-1, 3)
+    rec.log(WORLD, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+    rec.log(
+        TARGETS,
+        rr.Points3D(positions, radii=MARK_UI, colors=TARGET_COLOR,
+                    labels=[f"target {k}" for k in range(1, len(positions) + 1)], show_labels=len(positions) <= 12),
+        static=True,
+    )
+    lo = np.array([r[0] for r in task.base_ranges], dtype=float)
+    hi = np.array([r[1] for r in task.base_ranges], dtype=float)
+    rec.log(
+        BASE_REGION,
+        rr.Boxes3D(centers=[(lo + hi) / 2], half_sizes=[(hi - lo) / 2], colors=REGION_COLOR,
+                   fill_mode=rr.components.FillMode.MajorWireframe, labels=["allowed base positions"],
+                   show_labels=False),
+        static=True,
+    )
+    rec.log(FRONT_AXES, rr.LineStrips2D([[(0.0, -1.0), (0.0, 0.0), (1.0, 0.0)]], colors=AXES_COLOR, radii=LINE_UI),
+            static=True)
+    ticks, labels = [], []
+    for f in TICKS:
+        ticks.append((f, 0.04))
+        labels.append(f"{f * reference[0]:.3g}")
+        if f > 0.0:
+            ticks.append((-0.06, -f))
+            labels.append(f"{f * reference[1]:.3g}")
+    ticks += [(1.0, 0.1), (0.0, -1.07)]
+    labels += ["E_x [m]", "E_tau [N m]"]
+    rec.log(FRONT_TICKS, rr.Points2D(ticks, labels=labels, radii=-1.0, colors=AXES_COLOR, show_labels=True), static=True)
+    rec.log(HISTORY_E_X, rr.SeriesPoints(names="E_x [m]", colors=JOINT_COLORS[0], marker_sizes=2.0), static=True)
+    rec.log(HISTORY_E_TAU, rr.SeriesPoints(names="E_tau [N m]", colors=JOINT_COLORS[3], marker_sizes=2.0), static=True)
+    rec.log(HISTORY_HYPERVOLUME, rr.SeriesLines(names="hypervolume", colors=JOINT_COLORS[2]), static=True)
+
+
+def summary(trial: optuna.trial.FrozenTrial, design: Design | None, result: CandidateResult | None, feasible: bool) -> str:
+    """The markdown head of a trial's document: what it is and how it scored, or why not."""
+    lines = [f"## Trial {trial.number}", ""]
+    if design is None or result is None:
+        return "\n".join(lines + [f"No design recorded (trial {trial.state.name.lower()})."])
+    base = ", ".join(f"{v:.3f}" for v in design.base_xyz)
+    lines += [f"- joints: {design.joints}", f"- base at ({base}) m"]
+    if not result.ok:
+        lines += [f"- **failed**: {result.reason}"]
+    elif result.violation > 0.0:
+        pairs = "; ".join(f"{a} / {b} ({1000 * d:.1f} mm)" for a, b, d in result.overlaps)
+        lines += [f"- **rejected, parts overlap** ({1000 * result.violation:.1f} mm beyond the allowance): {pairs}",
+                  "- shown in the zero posture, the overlapping parts in red"]
+    else:
+        reached = sum(1 for t in result.targets if t.error < REACHED_TOLERANCE)
+        lines += [f"- E_x = {result.e_x:.4f} m ({reached} of {len(result.targets)} targets within 1 mm)",
+                  f"- E_tau = {result.e_tau:.3f} N m"]
+        if result.rating_excess > 0.0:
+            lines += [f"- above a module's rated torque by {result.rating_excess:.2f} N m"]
+        if not feasible:
+            lines += ["- not on the front: outside the modules' ratings, which this task requires"]
+    return "\n".join(lines)
+
+
+class _Recorder:
+    """Gathers the trials' rows entity by entity and sends them in batches."""
+
+    def __init__(self, rec: rr.RecordingStream, task: Task, grammar: Grammar, reference: tuple[float, float]) -> None:
+        self.rec, self.task, self.grammar = rec, task, grammar
+        self.front = _Front(reference)
+        self.rows: dict[str, _Rows] = {}
+        self.pending = 0
+        self._front_rows: tuple[dict[str, Any], dict[str, Any]] | None = None
+
+    def _row(self, path: str, archetype: Any) -> _Rows:
+        if path not in self.rows:
+            self.rows[path] = _Rows(archetype)
+        return self.rows[path]
+
+    def flush(self) -> None:
+        # The root's Clear goes first: a clear and data at the same trial are ordered by row id.
+        for path in sorted(self.rows, key=lambda p: p != CANDIDATE):
+            self.rows[path].send(self.rec, path)
+        self.pending = 0
+
+    def add(self, trial: optuna.trial.FrozenTrial, design: Design | None, result: CandidateResult | None) -> None:
+        n, task = trial.number, self.task
+        feasible = _feasible(trial, result, task)
+        self._row(CANDIDATE, rr.Clear).add(n, 0, per_row={"is_recursive": True})
+        assembly = None
+        if design is not None:
+            try:
+                assembly = build(self.grammar, design)
+            except GrammarError:
+                assembly = None
+            self._row(BASE, rr.Points3D).add(n, 1, positions=np.array([design.base_xyz], dtype=float),
+                                             colors=_BASE_PACKED[None], radii=np.array([MARK_UI]))
+        if assembly is not None and result is not None:
+            self._parts(n, Geometry(assembly, task.payload), result)
+        text = summary(trial, design, result, feasible)
+        if assembly is not None:
+            text += "\n\n" + self._instructions(n, assembly)
+        elif design is not None:
+            text += "\n\nNo assembly: the design does not derive in this catalog."
+        self._row(INSTRUCTIONS, rr.TextDocument).add(n, 0, per_row={"text": text, "media_type": rr.MediaType.MARKDOWN})
+        self._front(n, design, result, feasible)
+        self.pending += 1
+        if self.pending >= BATCH_TRIALS:
+            self.flush()
+
+    def _instructions(self, number: int, assembly: Assembly) -> str:
+        from grammar import assembly_instructions, xacro_document
+
+        try:
+            return assembly_instructions(xacro_document(assembly, self.task.payload), title=f"{self.task.name}: trial {number}")
+        except ValueError as exc:  # one candidate's document must not cost the whole recording
+            return f"(no assembly instructions: {exc})"
+
+    def _parts(self, n: int, geometry: Geometry, result: CandidateResult) -> None:
+        if result.targets:
+            q = np.array([t.q for t in result.targets], dtype=float)
+            paths = [POSE.format(k=k) for k in range(1, len(result.targets) + 1)]
+            highlight: set[str] = set()
+        else:
+            q, paths = np.zeros((1, geometry.chain.dof)), [POSE_ZERO]
+            highlight = {name for a, b, _ in result.overlaps for name in (a, b)}
+        if len(geometry):
+            T = geometry.box_poses(q)
+            quats = quaternions_xyzw(T[..., :3, :3]).reshape(len(paths), len(geometry), 4)
+            colors = geometry.colors
+            if highlight:
+                colors = np.where([name in highlight for name in geometry.names], _OVERLAP_PACKED, colors).astype(np.uint32)
+            for path, T_k, q_k in zip(paths, T, quats):
+                self._row(path, rr.Boxes3D).add(
+                    n, len(geometry), per_row={"fill_mode": _BOX_FILL},
+                    centers=T_k[:, :3, 3], half_sizes=geometry.half_sizes, quaternions=q_k, colors=colors,
+                    labels=geometry.labels,
+                )
+        if result.targets:
+            targets = np.array([t.position for t in result.targets], dtype=float)
+            reached = np.array([t.reached for t in result.targets], dtype=float)
+            ok = np.array([t.error < REACHED_TOLERANCE for t in result.targets])
+            colors = np.where(ok, _TARGET_PACKED, _MISSED_PACKED).astype(np.uint32)
+            self._row(ERRORS, rr.LineStrips3D).add(n, len(targets), strips=list(np.stack([targets, reached], axis=1)),
+                                                   colors=colors, radii=np.full(len(targets), LINE_UI))
+            self._row(REACHED, rr.Points3D).add(n, len(targets), positions=reached, colors=colors,
+                                                radii=np.full(len(targets), POINT_UI))
+
+    def _front(self, n: int, design: Design | None, result: CandidateResult | None, feasible: bool) -> None:
+        front = self.front
+        current = self._row(FRONT_CURRENT, rr.Points2D)
+        if feasible:
+            assert design is not None and result is not None
+            xy = plot_xy([(result.e_x, result.e_tau)], front.reference)
+            color = _JOINT_PACKED[(design.joints - 1) % len(_JOINT_PACKED)][None]
+            label = f"trial {n}: {design.joints} joints, E_x {result.e_x:.4g} m, E_tau {result.e_tau:.4g} N m"
+            self._row(FRONT_CANDIDATES, rr.Points2D).add(
+                n, 1, per_row={"show_labels": False, "draw_order": 2.0},
+                positions=xy, colors=color, radii=np.array([POINT_UI]), labels=[label])
+            current.add(n, 1, per_row={"draw_order": 1.5}, positions=xy, colors=color, radii=np.array([CURRENT_UI]))
+            self._row(HISTORY_E_X, rr.Scalars).add(n, 0, per_row={"scalars": result.e_x})
+            self._row(HISTORY_E_TAU, rr.Scalars).add(n, 0, per_row={"scalars": result.e_tau})
+            if front.add(result.e_x, result.e_tau, n):
+                self._front_rows = None
+        else:
+            current.add(n, 0, per_row={"draw_order": 1.5}, positions=np.zeros((0, 2)), colors=np.zeros(0, np.uint32),
+                        radii=np.zeros(0))
+        # Re-logged at every trial, changed or not: the blueprint shows it at the cursor only.
+        if self._front_rows is None:
+            xy = front.plot()
+            stairs = np.empty((max(2 * len(xy) - 1, 0), 2))
+            stairs[0::2] = xy
+            stairs[1::2, 0], stairs[1::2, 1] = xy[1:, 0], xy[:-1, 1]
+            self._front_rows = (
+                {"positions": xy, "colors": np.full(len(xy), _FRONT_PACKED, np.uint32), "radii": np.full(len(xy), FRONT_UI),
+                 "labels": [f"trial {t}" for t in front.trials]},
+                {"strips": [stairs] if len(xy) > 1 else [], "colors": np.full(int(len(xy) > 1), _FRONT_PACKED, np.uint32)},
+            )
+        points, strips = self._front_rows
+        self._row(FRONT_PARETO, rr.Points2D).add(n, len(points["positions"]), per_row={"show_labels": False, "draw_order": 1.0},
+                                                 **points)
+        self._row(FRONT_STAIRCASE, rr.LineStrips2D).add(n, len(strips["strips"]), per_row={"draw_order": 0.5}, **strips)
+        self._row(HISTORY_HYPERVOLUME, rr.Scalars).add(n, 0, per_row={"scalars": front.hypervolume})
+
+
+def recording_id(task: Task, study: optuna.Study) -> str:
+    """The same for every recording of one run's study (so the viewer knows them as one)."""
+    return str(uuid.uuid5(uuid.NAMESPACE_URL, f"configurator/{task.name}/{study.study_name}"))
+
+
+def _spawn_or_warn() -> str | None:
+    """A live viewer's URL, or None (and a warning) when none can start: the file is written anyway."""
+    from ._errors import ConfiguratorError
+    from ._view import spawn_viewer
+
+    try:
+        return spawn_viewer()
+    except ConfiguratorError as exc:
+        print(f"configurator: no live viewer: {exc}; writing the recording only", file=sys.stderr)
+        return None
+
+
+def record_run(run_dir: Path, task: Task, grammar: Grammar, study: optuna.Study, spawn: bool = False) -> Path:
+    """Write ``run_dir/candidates.rrd`` from every finished trial of ``study``; returns its path.
+
+    With ``spawn`` the recording also streams to a native Rerun viewer (started if none listens
+    on the default port).
+    """
+    run_dir = Path(run_dir)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    path = run_dir / RECORDING_NAME
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    trials = finished_trials(study)
+    parsed = [(t, *_parsed(t)) for t in trials]
+    reference = reference_point((r, _feasible(t, r, task)) for t, _, r in parsed if r is not None)
+
+    rec = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id(task, study), send_properties=False)
+    rec.set_log_time_enabled(False)
+    layout = blueprint()
+    try:
+        url = _spawn_or_warn() if spawn else None
+        if url is not None:
+            rec.set_sinks(rr.FileSink(str(tmp)), rr.GrpcSink(url), default_blueprint=layout)
+        else:
+            rec.save(tmp, default_blueprint=layout)
+        rec.send_recording_name(f"{task.name}: {len(trials)} trials")
+        _log_static(rec, task, reference)
+        recorder = _Recorder(rec, task, grammar, reference)
+        for trial, design, result in parsed:
+            recorder.add(trial, design, result)
+        recorder.flush()
+        rec.flush()
+    except BaseException:
+        rec.disconnect()
+        tmp.unlink(missing_ok=True)
+        raise
+    rec.disconnect()
+    os.replace(tmp, path)
+    return path
