@@ -1,0 +1,253 @@
+"""Inverse kinematics for a batch of targets: a compiled Levenberg-Marquardt over many starts.
+
+One call solves every target of a candidate from every start posture at once (the steps are
+in :mod:`configurator._lm`, compiled once per joint count):
+
+1. **Accuracy** - from each of ``starts`` postures (q = 0 first, then fixed pseudo-random
+   points within the limits), ``first_iterations`` projected LM steps on ``||r||^2``; samples
+   not yet converged (residual >= 1e-9 m) get the rest of ``iterations``. Limits are held by
+   clamping every step and freezing joints pushed against a limit.
+2. **Torque** - only where a posture can move without losing accuracy (more joints than the
+   target has dimensions, or J rank deficient there): from up to ``torque_starts`` distinct
+   accurate postures per target, ``torque_iterations`` Gauss-Newton steps on
+   ``||r||^2 + w ||tau||^2``, ``w = torque_weight / torque_scale^2`` (the same pull on any
+   robot; :func:`configurator._kinematics.torque_scale`), then ``polish_iterations`` plain
+   steps that give back the accuracy the penalty took. A result is kept only if its residual
+   is within ``tolerance`` of the plain result it started from: accuracy is never traded.
+3. **Choice** - per target, among all results within ``tolerance`` [m] of the smallest
+   residual, the lowest ``||tau||`` wins (lexicographic: accuracy first, then torque). With
+   ``torque_weight = 0`` (plain IK) the smallest residual wins and phase 2 is skipped.
+
+Reachability is the caller's business: judge it by the returned errors, never by a status.
+
+Residual ``r`` [m]: ``p_world_ee - x_ref`` for a position target. An orientation target adds
+``w_o (R_world_ee[:, 2] - axis)`` (tool axis: the end effector's z along a unit vector) or
+``w_o / sqrt(2) vec(R_world_ee - R_ref)`` (full rotation), ``w_o = orientation_weight``
+[m/rad]. The added norm is ``2 w_o sin(theta / 2)`` in both cases, ``theta`` [rad] the angle
+between the axes or of ``R_ref^T R_world_ee``: 1 rad of orientation error weighs about like
+``w_o`` metres of position error. Reported errors stay separate: position [m] and ``theta``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+from grammar import SerialChain
+
+from ._compile import BatchCall
+from ._kinematics import pack, torque_scale
+from ._lm import REF_POSE, REF_POSITION, layout, solver_function
+
+CONVERGED = 1e-9  #: [m] a sample with this residual needs no more accuracy steps
+RANK_GAP = 1e-6  #: below this (smallest Cholesky pivot of J^T J / mean diagonal) J is rank deficient
+
+
+@dataclass(frozen=True)
+class IKOptions:
+    """Solver settings; the defaults are what ``benchmarks/ik.py`` measured.
+
+    Attributes:
+        starts: start postures per target (q = 0 is the first).
+        oriented_starts: the same when some target has an orientation: pose IK has more
+            local minima (8 starts reached 95-98 % of random 6-joint poses, 16 reached 99-100 %).
+        iterations: accuracy steps; after ``first_iterations`` of them only the samples not yet
+            converged (residual >= 1e-9 m) go on. torque_iterations, polish_iterations: phase 2.
+        torque_weight: [m^2] pull of ``||tau||^2`` relative to ``||r||^2``, before scaling by
+            the robot's torque scale; 0 disables the torque phase (plain IK, min residual).
+        orientation_weight: [m/rad] how much 1 rad of orientation error weighs.
+        tolerance: [m] residuals this close count as the same accuracy.
+        torque_starts: distinct accurate postures per target that get the torque phase.
+        seed: of the pseudo-random start postures (results are deterministic).
+    """
+
+    starts: int = 8
+    oriented_starts: int = 16
+    iterations: int = 20
+    first_iterations: int = 10
+    torque_iterations: int = 25
+    polish_iterations: int = 5
+    torque_weight: float = 0.3
+    orientation_weight: float = 0.3
+    tolerance: float = 1e-7
+    torque_starts: int = 2
+    seed: int = 0
+
+
+@dataclass(frozen=True)
+class Target:
+    """One end-effector target in the world frame.
+
+    Attributes:
+        position: (3,) [m].
+        rotation: optional (3, 3) R_world_ee to reach.
+        axis: optional (3,) unit vector the end effector's z axis should point along.
+    """
+
+    position: np.ndarray
+    rotation: np.ndarray | None = None
+    axis: np.ndarray | None = None
+
+
+@dataclass(frozen=True)
+class IKSolution:
+    """Per target (T targets, N joints) the chosen posture and what it reaches.
+
+    Attributes:
+        q: (T, N) [rad]. p_world_ee: (T, 3) [m]. R_world_ee: (T, 3, 3).
+        position_error: (T,) ||p_world_ee - position|| [m].
+        orientation_error: (T,) angle [rad] to the target rotation or axis; 0 without one.
+        tau: (T, N) static gravity torque [N m].
+    """
+
+    q: np.ndarray
+    p_world_ee: np.ndarray
+    R_world_ee: np.ndarray
+    position_error: np.ndarray
+    orientation_error: np.ndarray
+    tau: np.ndarray
+
+
+def start_postures(chain: SerialChain, starts: int, seed: int = 0) -> np.ndarray:
+    """(starts, N) [rad]: q = 0 (clamped into the limits), then pseudo-random points in them."""
+    return _start_postures(tuple(chain.lower), tuple(chain.upper), starts, seed).copy()
+
+
+@lru_cache(maxsize=256)
+def _start_postures(lo: tuple, hi: tuple, starts: int, seed: int) -> np.ndarray:
+    lo_, hi_ = np.array(lo), np.array(hi)
+    u = np.random.default_rng(seed).uniform(size=(max(starts - 1, 0), len(lo)))
+    return np.vstack([np.clip(np.zeros(len(lo)), lo_, hi_), lo_ + u * (hi_ - lo_)])[:starts]
+
+
+def _references(targets: list[Target], weight: float) -> tuple[np.ndarray, bool]:
+    oriented = any(t.rotation is not None or t.axis is not None for t in targets)
+    ref = np.zeros((REF_POSE if oriented else REF_POSITION, len(targets)))
+    for k, t in enumerate(targets):
+        ref[0:3, k] = t.position
+        if t.rotation is not None:
+            ref[3:12, k] = np.asarray(t.rotation, dtype=float).reshape(-1, order="F")
+            ref[12:15, k] = weight / np.sqrt(2.0)
+        elif t.axis is not None:
+            ref[9:12, k] = t.axis  # the third column of R_ref; the other two carry no weight
+            ref[14, k] = weight
+    return ref, oriented
+
+
+_calls: dict[tuple, BatchCall] = {}
+
+
+def _run(key: tuple, batch: int, q0: np.ndarray, ref: np.ndarray, shared: list) -> dict[str, np.ndarray]:
+    """Evaluate the solver ``key`` (arguments of :func:`solver_function`) on ``batch`` samples;
+    results one row per sample, split by :func:`configurator._lm.layout`."""
+    call = _calls.get(key + (batch,))
+    if call is None:
+        call = _calls[key + (batch,)] = BatchCall(solver_function(*key), batch, per_sample=2)
+    out = call(q0, ref, *shared)
+    result = {name: out[:, part] for name, part in layout(q0.shape[0]).items()}
+    result["rho"], result["gap"] = result["rho"][:, 0], result["gap"][:, 0]
+    return result
+
+
+def _torque_candidates(rho: np.ndarray, q: np.ndarray, torque: np.ndarray, movable: np.ndarray,
+                       options: IKOptions) -> np.ndarray:
+    """Flat sample indices worth a torque phase: per target, up to ``torque_starts`` distinct
+    postures (1e-3 rad apart) as accurate as the best and ``movable`` (with a self-motion),
+    lowest torque first.
+
+    Starts that converged to the same posture would all descend the same way: one is enough.
+    """
+    T, S = rho.shape
+    q = q.reshape(T, S, -1)
+    # apart[k, s, c]: postures s and c of target k differ by more than 1e-3 rad in some joint.
+    apart = np.max(np.abs(q[:, :, None, :] - q[:, None, :, :]), axis=3) > 1e-3
+    best = np.min(np.where(np.isnan(rho), np.inf, rho), axis=1, keepdims=True)
+    available = (rho <= best + options.tolerance) & movable & ~np.isnan(torque)
+    rows = np.arange(T)
+    picked = []
+    for _ in range(options.torque_starts):  # greedy: lowest torque first, then the next one apart
+        s = np.argmin(np.where(available, torque, np.inf), axis=1)
+        ok = available[rows, s]
+        picked.append(rows[ok] * S + s[ok])
+        available &= apart[rows, s]
+    return np.sort(np.concatenate(picked))
+
+
+def solve_ik(chain: SerialChain, targets: list[Target], options: IKOptions = IKOptions()) -> IKSolution:
+    """Postures for ``targets`` on ``chain`` (payload as the chain carries it), see the module docstring."""
+    ref, oriented = _references(targets, options.orientation_weight)
+    n, T, S = chain.dof, len(targets), options.oriented_starts if oriented else options.starts
+    if T == 0:
+        return IKSolution(np.zeros((0, n)), np.zeros((0, 3)), np.zeros((0, 3, 3)), np.zeros(0), np.zeros(0),
+                          np.zeros((0, n)))
+    params, lo, hi = pack(chain), chain.lower, chain.upper
+    # Sample b = k * S + s: target k from start s.
+    q0 = np.tile(_start_postures(tuple(lo), tuple(hi), S, options.seed), (T, 1)).T
+    refs = np.repeat(ref, S, axis=1)
+    first = min(options.first_iterations, options.iterations)
+    plain = _run((n, oriented, "plain", (first,)), T * S, q0, refs, [params, lo, hi])
+    slow = np.flatnonzero(~(plain["rho"] < CONVERGED))
+    if options.iterations > first and slow.size:
+        # Only samples not yet converged get the remaining steps (LM only ever lowers rho).
+        more = _run((n, oriented, "plain", (options.iterations - first,)), slow.size, plain["q"][slow].T,
+                    refs[:, slow], [params, lo, hi])
+        for key in plain:
+            plain[key][slow] = more[key]
+    plain["target"] = np.repeat(np.arange(T), S)
+    plain["torque"] = np.linalg.norm(plain["tau"], axis=1)
+    pool = plain
+    regularise = options.torque_weight > 0 and options.torque_starts > 0
+    if regularise and (options.torque_iterations or options.polish_iterations):
+        # A posture can move without losing accuracy only if the arm has more joints than the
+        # target has dimensions, or J is rank deficient there; elsewhere skip the phase.
+        dims = np.array([6 if t.rotation is not None else 5 if t.axis is not None else 3 for t in targets])
+        movable = (n > dims)[:, None] | (plain["gap"].reshape(T, S) < RANK_GAP)
+        picked = _torque_candidates(plain["rho"].reshape(T, S), plain["q"], plain["torque"].reshape(T, S), movable,
+                                    options)
+        if picked.size:
+            w = options.torque_weight / torque_scale(chain) ** 2
+            counts = (options.torque_iterations, options.polish_iterations)
+            reg = _run((n, oriented, "torque", counts), picked.size, plain["q"][picked].T, refs[:, picked],
+                       [params, lo, hi, w])
+            reg["target"] = plain["target"][picked]
+            reg["torque"] = np.linalg.norm(reg["tau"], axis=1)
+            # Keep a torque result only where it is as accurate as the plain result it came from.
+            keep = reg["rho"] <= plain["rho"][picked] + options.tolerance
+            pool = {key: np.concatenate([plain[key], reg[key][keep]]) for key in plain}
+    chosen = _choose(pool, T, options.tolerance, regularise)
+    R = pool["R"][chosen].reshape(T, 3, 3).transpose(0, 2, 1)  # column-major in, rows out
+    error = np.linalg.norm(pool["p"][chosen] - ref[0:3].T, axis=1)
+    return IKSolution(pool["q"][chosen], pool["p"][chosen], R, error, _orientation_error(R, targets),
+                      pool["tau"][chosen])
+
+
+def _choose(pool: dict[str, np.ndarray], T: int, tolerance: float, by_torque: bool) -> np.ndarray:
+    """Per target the pool index of the best result: least residual, then (within ``tolerance``)
+    least torque when ``by_torque``. NaN residuals lose to everything."""
+    rho = np.where(np.isnan(pool["rho"]), np.inf, pool["rho"])
+    best = np.full(T, np.inf)
+    np.minimum.at(best, pool["target"], rho)
+    score = rho
+    if by_torque:
+        same = rho <= best[pool["target"]] + tolerance
+        score = np.where(same, np.nan_to_num(pool["torque"], nan=np.inf), np.inf)
+    order = np.lexsort((rho, score, pool["target"]))  # by target, then score, then residual
+    first = np.searchsorted(pool["target"][order], np.arange(T))
+    return order[first]
+
+
+def _orientation_error(R: np.ndarray, targets: list[Target]) -> np.ndarray:
+    """Angle [rad]: of R_ref^T R for a rotation target, between z and the axis for an axis target."""
+    out = np.zeros(len(targets))
+    for k, t in enumerate(targets):
+        if t.rotation is not None:
+            # ||R - R_ref||_F = 2 sqrt(2) sin(theta / 2): well conditioned at small angles.
+            chord = np.linalg.norm(R[k] - np.asarray(t.rotation)) / (2.0 * np.sqrt(2.0))
+        elif t.axis is not None:
+            chord = np.linalg.norm(R[k][:, 2] - np.asarray(t.axis)) / 2.0
+        else:
+            continue
+        out[k] = 2.0 * np.arcsin(min(chord, 1.0)) if np.isfinite(chord) else np.nan
+    return out
