@@ -90,7 +90,7 @@ def build(grammar: Grammar, design: Design) -> Assembly:
 
 def evaluate_design(grammar: Grammar, task: Task, design: Design) -> CandidateResult:
     """Evaluate one design for a task; never raises for a problem of the candidate itself."""
-    from ._evaluate import Target, evaluate
+    from ._evaluate import evaluate
 
     base = np.asarray(design.base_xyz)
     placeholder = float(sum(np.linalg.norm(t.position - base) for t in task.targets))
@@ -103,8 +103,7 @@ def evaluate_design(grammar: Grammar, task: Task, design: Design) -> CandidateRe
     overlaps = tuple((o.part_a, o.part_b, float(o.depth)) for o in report.overlaps)
     if report.violation > 0.0:
         return CandidateResult(True, float(report.violation), overlaps, placeholder, 0.0, 0.0, ())
-    targets = [Target(t.position, rotation=t.rotation, axis=t.axis) for t in task.targets]
-    result = evaluate(chain, targets)
+    result = evaluate(chain, task.targets)
     if not result.ok:
         return CandidateResult(False, 0.0, (), placeholder, 0.0, 0.0, (), f"evaluation: {result.reason}")
     effort = np.array([j.effort for j in chain.joints])

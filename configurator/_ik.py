@@ -40,6 +40,7 @@ from grammar import SerialChain
 from ._compile import BatchCall
 from ._kinematics import pack, torque_scale
 from ._lm import REF_POSE, REF_POSITION, layout, solver_function
+from ._target import Target
 
 CONVERGED = 1e-9  #: [m] a sample with this residual needs no more accuracy steps
 RANK_GAP = 1e-6  #: below this (smallest Cholesky pivot of J^T J / mean diagonal) J is rank deficient
@@ -74,21 +75,6 @@ class IKOptions:
     tolerance: float = 1e-7
     torque_starts: int = 2
     seed: int = 0
-
-
-@dataclass(frozen=True)
-class Target:
-    """One end-effector target in the world frame.
-
-    Attributes:
-        position: (3,) [m].
-        rotation: optional (3, 3) R_world_ee to reach.
-        axis: optional (3,) unit vector the end effector's z axis should point along.
-    """
-
-    position: np.ndarray
-    rotation: np.ndarray | None = None
-    axis: np.ndarray | None = None
 
 
 @dataclass(frozen=True)

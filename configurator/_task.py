@@ -16,21 +16,7 @@ from grammar._spatial import rotation_from_rpy
 from grammar._toml import Table, load_toml
 
 from ._errors import TaskError
-
-
-@dataclass(frozen=True, eq=False)
-class TaskTarget:
-    """One end-effector target.
-
-    Attributes:
-        position: [m], world frame.
-        rotation: optional full orientation of the end-effector frame (3x3), world frame.
-        axis: optional unit direction the end effector's z axis (the tool axis) must point along.
-    """
-
-    position: np.ndarray
-    rotation: np.ndarray | None = None
-    axis: np.ndarray | None = None
+from ._target import Target
 
 
 @dataclass(frozen=True, eq=False)
@@ -58,7 +44,7 @@ class Task:
     seed: int
     payload: float
     within_rating: bool
-    targets: tuple[TaskTarget, ...]
+    targets: tuple[Target, ...]
 
 
 def load_task(path: str | Path) -> Task:
@@ -104,7 +90,7 @@ def load_task(path: str | Path) -> Task:
     return Task(name, path, catalog_path, base_ranges, joint_counts, trials, seed, payload, within_rating, targets)
 
 
-def _target(t: Table) -> TaskTarget:
+def _target(t: Table) -> Target:
     t.allow_only(("name", "position", "rpy_deg", "axis"))
     position = np.array(t.vector("position"))
     if t.has("rpy_deg") and t.has("axis"):
@@ -117,7 +103,7 @@ def _target(t: Table) -> TaskTarget:
         if norm < 1e-9:
             raise t.fail("axis", f"must be a non-zero direction, got {axis.tolist()}")
         axis = axis / norm
-    return TaskTarget(position, rotation, axis)
+    return Target(position, rotation, axis)
 
 
 def with_overrides(
