@@ -19,11 +19,15 @@ over all cases, X = baseline time per target / project time per target. Run from
 
 from __future__ import annotations
 
-import argparse
 import sys
+from pathlib import Path
+
+# Run as a script, this folder is first on sys.path and its grammar.py would shadow the package.
+sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).resolve().parent]
+
+import argparse
 import time
 from functools import lru_cache
-from pathlib import Path
 
 import casadi as ca
 import numpy as np

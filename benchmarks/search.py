@@ -7,8 +7,8 @@ the project's search, ``RandomSampler`` and ``NSGAIISampler`` at equal budgets a
 share of a solve that writing the Rerun recording takes. The last line reads
 ``search: <T> trials/s hv500 <H> random <R> nsga2 <N>``.
 
-The hypervolume is normalised: objectives are divided by a reference point, 1.1 x the worst
-feasible (E_x, E_tau) seen by any sampler in this run, so 1.0 would be a single design with
+The hypervolume is normalised: objectives are divided by a reference point, 1.1 x the nadir of
+the best front found by all samplers together in this run, so 1.0 would be a single design with
 zero error and zero torque.
 
     python benchmarks/search.py [--trials 1000] [--task examples/lighting.toml] [--seed 0]
@@ -16,14 +16,19 @@ zero error and zero torque.
 
 from __future__ import annotations
 
+import sys
+from pathlib import Path
+
+# Run as a script, this folder is first on sys.path and its grammar.py would shadow the package.
+sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).resolve().parent]
+
 import argparse
 import tempfile
 import time
-from pathlib import Path
 
 import numpy as np
 
-from configurator._pareto import hypervolume
+from configurator._pareto import hypervolume, non_dominated
 from configurator._results import records
 from configurator._search import ATTR_EVAL_SECONDS, SearchSettings, run_search
 from configurator._task import load_task, with_overrides
@@ -66,8 +71,11 @@ def main() -> None:
         record_run(results["tpe"]["dir"], task, grammar, results["tpe"]["study"])
         recording = time.perf_counter() - started
 
-    every = [p for r in results.values() for p in r["points"]]
-    ref = np.array([1.1 * max(p[1] for p in every), 1.1 * max(p[2] for p in every)])
+    # Reference point: 1.1 x the nadir of the best front all samplers found together. The worst
+    # feasible point would sit metres away from any useful design and make every hypervolume ~1.
+    every = np.array([(x, t) for r in results.values() for _, x, t in r["points"]])
+    best = every[non_dominated(every)]
+    ref = 1.1 * best.max(axis=0) + 1e-9
 
     def hv(sampler: str, budget: int) -> float:
         pts = [(x / ref[0], t / ref[1]) for n, x, t in results[sampler]["points"] if n < budget]

@@ -33,9 +33,8 @@ def rot_z(angle: float) -> np.ndarray:
 def snap(matrix: np.ndarray) -> np.ndarray:
     """Round entries within 1e-12 of -1, 0 or 1, so quarter turns compose exactly."""
     out = np.array(matrix, dtype=float)
-    for value in (-1.0, 0.0, 1.0):
-        out[np.abs(out - value) < 1e-12] = value
-    return out
+    nearest = np.clip(np.round(out), -1.0, 1.0)
+    return np.where(np.abs(out - nearest) < 1e-12, nearest, out) + 0.0  # + 0.0 turns -0.0 into 0.0
 
 
 def rotation_from_rpy(roll: float, pitch: float, yaw: float) -> np.ndarray:

@@ -17,6 +17,8 @@ and its boxes, inertial and face read as in the catalog. Lengths in m, masses in
 
 from __future__ import annotations
 
+import functools
+
 import keyword
 import re
 from typing import Iterable, Sequence
@@ -170,6 +172,7 @@ def macro_params(kind: str, part: Part) -> str:
     return " ".join((placed, *INFO_PARAMS[kind]))
 
 
+@functools.lru_cache(maxsize=1024)  # parts are frozen; every candidate asks for the same few macros
 def macro_xml(kind: str, part: Part, macro: str) -> str:
     """``<xacro:macro>`` of one part: its template with ``${param}`` placeholders."""
     if is_continuous(part):
