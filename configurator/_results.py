@@ -34,34 +34,38 @@ class TrialRecord:
     design: Design | None
     result: CandidateResult | None
     params: dict[str, Any]
+    rating_required: bool = False  # the task made exceeding a rated torque infeasible
 
     @property
     def feasible(self) -> bool:
-        return self.state == "COMPLETE" and self.result is not None and self.result.feasible
+        """Feasible as the study judged it: evaluated, no overlap, within rating where required."""
+        if self.state != "COMPLETE" or self.result is None or not self.result.feasible:
+            return False
+        return self.result.within_rating or not self.rating_required
 
     @property
     def joints(self) -> int | None:
         return None if self.design is None else self.design.joints
 
 
-def records(study: optuna.Study) -> list[TrialRecord]:
-    """Finished trials in trial-number order."""
+def records(study: optuna.Study, within_rating: bool = False) -> list[TrialRecord]:
+    """Finished trials in trial-number order; ``within_rating`` as the task's search setting."""
     out = []
     for t in study.get_trials(deepcopy=False):
         if t.state == optuna.trial.TrialState.RUNNING or t.state == optuna.trial.TrialState.WAITING:
             continue
         design = Design.from_json(t.user_attrs[ATTR_DESIGN]) if ATTR_DESIGN in t.user_attrs else None
         result = CandidateResult.from_json(t.user_attrs[ATTR_RESULT]) if ATTR_RESULT in t.user_attrs else None
-        out.append(TrialRecord(t.number, t.state.name, design, result, dict(t.params)))
+        out.append(TrialRecord(t.number, t.state.name, design, result, dict(t.params), within_rating))
     return sorted(out, key=lambda r: r.number)
 
 
-def pareto_designs(rows: Iterable[TrialRecord], within_rating: bool = False) -> list[tuple[TrialRecord, bool]]:
+def pareto_designs(rows: Iterable[TrialRecord]) -> list[tuple[TrialRecord, bool]]:
     """Feasible non-dominated designs of each joint count, each with whether it is overall non-dominated."""
     # The same design drawn again is the same design: keep its first trial only.
     feasible, seen = [], set()
     for r in rows:
-        if r.feasible and (r.result.within_rating or not within_rating) and r.design.key() not in seen:
+        if r.feasible and r.design.key() not in seen:
             seen.add(r.design.key())
             feasible.append(r)
     chosen: list[TrialRecord] = []
@@ -112,7 +116,7 @@ def _design_files(run_dir: Path, task: Task, grammar: Grammar, record: TrialReco
 
 def pareto_json(run_dir: Path, task: Task, grammar: Grammar, rows: list[TrialRecord]) -> dict[str, Any]:
     designs = []
-    for record, overall in pareto_designs(rows, task.within_rating):
+    for record, overall in pareto_designs(rows):
         res = record.result
         names = [f"joint_{i}" for i in range(1, record.joints + 1)]
         designs.append({
@@ -137,7 +141,7 @@ def write_outputs(run_dir: Path, task: Task, grammar: Grammar, study: optuna.Stu
     """Write every output of a run from its study; returns the pareto.json content."""
     from ._plot import pareto_plot
 
-    rows = records(study)
+    rows = records(study, task.within_rating)
     write_atomic(run_dir / "trials.csv", trials_csv(rows))
     front = pareto_json(run_dir, task, grammar, rows)
     write_atomic(run_dir / "pareto.json", json.dumps(front, indent=1))

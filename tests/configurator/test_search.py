@@ -187,3 +187,28 @@ def test_a_failing_candidate_fails_alone(tmp_path: Path) -> None:
     assert states == {"COMPLETE", "FAIL"}
     assert all("derivation" in r["reason"] for r in rows if r["state"] == "FAIL")
     assert front["designs"]
+
+
+def test_workers_share_one_study_in_a_database(tmp_path: Path) -> None:
+    task = _task(tmp_path, trials=16)
+    url = f"sqlite:///{tmp_path / 'study.db'}"
+    front = _solve(task, tmp_path / "w", "--workers", "2", "--storage", url)
+    rows = _rows(tmp_path / "w")
+    assert front["trials"] == 16 and len(rows) == 16
+    assert sorted(int(r["number"]) for r in rows) == list(range(16))
+    assert (tmp_path / "study.db").is_file() and not (tmp_path / "w" / "study.journal").exists()
+    # Two workers with their own seeds draw different designs.
+    designs = {tuple(v for k, v in r.items() if k.startswith("param_")) for r in rows}
+    assert len(designs) == 16
+
+
+def test_within_rating_makes_overrated_designs_infeasible(tmp_path: Path) -> None:
+    path = _task(tmp_path, trials=40)
+    path.write_text(path.read_text().replace("seed = 3", "seed = 3\nwithin_rating = true").replace("mass = 0.2", "mass = 15.0"))
+    front = _solve(path, tmp_path / "r")
+    rows = _rows(tmp_path / "r")
+    over = [r for r in rows if r["within_rating"] == "False"]
+    assert over, "a 15 kg payload should overload some designs"
+    assert all(r["feasible"] == "False" for r in over)
+    assert {d["trial"] for d in front["designs"]}.isdisjoint(int(r["number"]) for r in over)
+    assert all(d["within_rating"] for d in front["designs"])
