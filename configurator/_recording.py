@@ -37,7 +37,6 @@ entity and batch of :data:`BATCH_TRIALS` trials, not one ``log`` call per entity
 
 from __future__ import annotations
 
-import math
 import os
 import sys
 import uuid
@@ -55,7 +54,7 @@ from grammar import Assembly, Grammar, GrammarError
 from ._candidate import CandidateResult, build
 from ._design import Design
 from ._pareto import hypervolume, non_dominated
-from ._search import ATTR_DESIGN, ATTR_RESULT
+from ._results import TrialRecord, records
 from ._task import Task
 
 APPLICATION_ID = "configurator"
@@ -270,31 +269,6 @@ def plot_xy(points: np.ndarray, reference: tuple[float, float]) -> np.ndarray:
     return np.asarray(points, dtype=float).reshape(-1, 2) / np.array([reference[0], -reference[1]])
 
 
-def _feasible(trial: optuna.trial.FrozenTrial, result: CandidateResult | None, task: Task) -> bool:
-    """On the front: completed, no overlap, and (if the task asks) within the modules' ratings."""
-    return (
-        trial.state == optuna.trial.TrialState.COMPLETE
-        and result is not None
-        and result.feasible
-        and math.isfinite(result.e_x)
-        and math.isfinite(result.e_tau)
-        and (result.within_rating or not task.within_rating)
-    )
-
-
-def finished_trials(study: optuna.Study) -> list[optuna.trial.FrozenTrial]:
-    """Every trial that is not running or waiting, in trial-number order."""
-    unfinished = (optuna.trial.TrialState.RUNNING, optuna.trial.TrialState.WAITING)
-    return sorted((t for t in study.get_trials(deepcopy=False) if t.state not in unfinished), key=lambda t: t.number)
-
-
-def _parsed(trial: optuna.trial.FrozenTrial) -> tuple[Design | None, CandidateResult | None]:
-    attrs = trial.user_attrs
-    design = Design.from_json(attrs[ATTR_DESIGN]) if ATTR_DESIGN in attrs else None
-    result = CandidateResult.from_json(attrs[ATTR_RESULT]) if ATTR_RESULT in attrs else None
-    return design, result
-
-
 def reference_point(rows: Iterable[tuple[CandidateResult, bool]]) -> tuple[float, float]:
     """1.1 x the worst feasible (E_x, E_tau) (1 for an objective that is 0 throughout)."""
     feasible = [r for r, ok in rows if ok]
@@ -372,11 +346,12 @@ def _log_static(rec: rr.RecordingStream, task: Task, reference: tuple[float, flo
     rec.log(HISTORY_HYPERVOLUME, rr.SeriesLines(names="hypervolume", colors=JOINT_COLORS[2]), static=True)
 
 
-def summary(trial: optuna.trial.FrozenTrial, design: Design | None, result: CandidateResult | None, feasible: bool) -> str:
+def summary(record: TrialRecord) -> str:
     """The markdown head of a trial's document: what it is and how it scored, or why not."""
-    lines = [f"## Trial {trial.number}", ""]
+    design, result, feasible = record.design, record.result, record.feasible
+    lines = [f"## Trial {record.number}", ""]
     if design is None or result is None:
-        return "\n".join(lines + [f"No design recorded (trial {trial.state.name.lower()})."])
+        return "\n".join(lines + [f"No design recorded (trial {record.state.lower()})."])
     base = ", ".join(f"{v:.3f}" for v in design.base_xyz)
     lines += [f"- joints: {design.joints}", f"- base at ({base}) m"]
     if not result.ok:
@@ -417,9 +392,9 @@ class _Recorder:
             self.rows[path].send(self.rec, path)
         self.pending = 0
 
-    def add(self, trial: optuna.trial.FrozenTrial, design: Design | None, result: CandidateResult | None) -> None:
-        n, task = trial.number, self.task
-        feasible = _feasible(trial, result, task)
+    def add(self, record: TrialRecord) -> None:
+        n, task = record.number, self.task
+        design, result, feasible = record.design, record.result, record.feasible
         self._row(CANDIDATE, rr.Clear).add(n, 0, per_row={"is_recursive": True})
         assembly = None
         if design is not None:
@@ -431,7 +406,7 @@ class _Recorder:
                                              colors=_BASE_PACKED[None], radii=np.array([MARK_UI]))
         if assembly is not None and result is not None:
             self._parts(n, Geometry(assembly, task.payload), result)
-        text = summary(trial, design, result, feasible)
+        text = summary(record)
         if assembly is not None:
             text += "\n\n" + self._instructions(n, assembly)
         elif design is not None:
@@ -544,9 +519,8 @@ def record_run(run_dir: Path, task: Task, grammar: Grammar, study: optuna.Study,
     run_dir.mkdir(parents=True, exist_ok=True)
     path = run_dir / RECORDING_NAME
     tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    trials = finished_trials(study)
-    parsed = [(t, *_parsed(t)) for t in trials]
-    reference = reference_point((r, _feasible(t, r, task)) for t, _, r in parsed if r is not None)
+    rows = records(study, task.within_rating)
+    reference = reference_point((r.result, r.feasible) for r in rows if r.result is not None)
 
     rec = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id(task, study), send_properties=False)
     rec.set_log_time_enabled(False)
@@ -557,11 +531,11 @@ def record_run(run_dir: Path, task: Task, grammar: Grammar, study: optuna.Study,
             rec.set_sinks(rr.FileSink(str(tmp)), rr.GrpcSink(url), default_blueprint=layout)
         else:
             rec.save(tmp, default_blueprint=layout)
-        rec.send_recording_name(f"{task.name}: {len(trials)} trials")
+        rec.send_recording_name(f"{task.name}: {len(rows)} trials")
         _log_static(rec, task, reference)
         recorder = _Recorder(rec, task, grammar, reference)
-        for trial, design, result in parsed:
-            recorder.add(trial, design, result)
+        for row in rows:
+            recorder.add(row)
         recorder.flush()
         rec.flush()
     except BaseException:
