@@ -1,0 +1,196 @@
+"""What the recording draws: colours, box geometry posed at many postures, the front, and
+per-entity rows batched into Rerun columns. Entity paths and the layout live in ``_recording``."""
+
+from __future__ import annotations
+
+from collections import defaultdict
+from typing import Any, Iterable, Sequence
+
+import numpy as np
+import rerun as rr
+
+from grammar import Assembly
+
+from ._pareto import hypervolume, non_dominated
+
+#: The sequence timeline every candidate is logged on (the Optuna trial number).
+TIMELINE = "trial"
+
+#: Colours (RGB) of the 3D scene.
+MODULE_COLOR = (70, 110, 180)
+ATTACHMENT_COLOR = (235, 160, 50)
+BASE_COLOR = (120, 120, 120)
+OVERLAP_COLOR = (230, 30, 30)
+TARGET_COLOR = (40, 200, 90)
+MISSED_COLOR = (230, 60, 40)
+REGION_COLOR = (150, 150, 150)
+AXES_COLOR = (160, 160, 160)
+FRONT_COLOR = (20, 20, 20)
+#: Colours of joint counts 1, 2, ... on the front (then repeating).
+JOINT_COLORS = (
+    (31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189),
+    (140, 86, 75), (227, 119, 194), (127, 127, 127), (188, 189, 34), (23, 190, 207),
+)
+#: Sizes in UI points (Rerun reads negative radii as UI points).
+POINT_UI, FRONT_UI, CURRENT_UI, LINE_UI, MARK_UI = -3.0, -6.0, -9.0, -1.0, -5.0
+
+_BOX_FILL = rr.components.FillMode.TransparentFillMajorWireframe
+_KIND_COLORS = {"module": MODULE_COLOR, "attachment": ATTACHMENT_COLOR, "base_mount": BASE_COLOR}
+
+
+def packed(colors: Iterable[Sequence[int]]) -> np.ndarray:
+    """RGB(A) tuples as Rerun's packed 0xRRGGBBAA colours (uint32), cheaper to log than tuples."""
+    c = np.array([tuple(x) + (255,) * (4 - len(x)) for x in colors], dtype=np.uint32).reshape(-1, 4)
+    return (c[:, 0] << 24) | (c[:, 1] << 16) | (c[:, 2] << 8) | c[:, 3]
+
+
+_JOINT_PACKED = packed(JOINT_COLORS)
+_OVERLAP_PACKED, _TARGET_PACKED, _MISSED_PACKED, _FRONT_PACKED, _BASE_PACKED = packed(
+    [OVERLAP_COLOR, TARGET_COLOR, MISSED_COLOR, FRONT_COLOR, BASE_COLOR]
+)
+
+
+def quaternions_xyzw(R: np.ndarray) -> np.ndarray:
+    """(n, 4) unit quaternions (x, y, z, w) of (n, 3, 3) rotation matrices (Shepperd's method)."""
+    R = np.asarray(R, dtype=float).reshape(-1, 3, 3)
+    m00, m11, m22 = R[:, 0, 0], R[:, 1, 1], R[:, 2, 2]
+    # 4 q^2 of w, x, y, z: the largest gives its component by a square root, the others by division.
+    s = np.stack([1 + m00 + m11 + m22, 1 + m00 - m11 - m22, 1 - m00 + m11 - m22, 1 - m00 - m11 + m22], axis=1)
+    pick = np.argmax(s, axis=1)
+    r = 0.5 * np.sqrt(np.maximum(s[np.arange(len(R)), pick], 1e-300))
+    f = 0.25 / r
+    d21, d02, d10 = R[:, 2, 1] - R[:, 1, 2], R[:, 0, 2] - R[:, 2, 0], R[:, 1, 0] - R[:, 0, 1]
+    a01, a02, a12 = R[:, 0, 1] + R[:, 1, 0], R[:, 0, 2] + R[:, 2, 0], R[:, 1, 2] + R[:, 2, 1]
+    candidates = np.stack([
+        np.stack([d21 * f, d02 * f, d10 * f, r], axis=1),  # w largest
+        np.stack([r, a01 * f, a02 * f, d21 * f], axis=1),  # x largest
+        np.stack([a01 * f, r, a12 * f, d02 * f], axis=1),  # y largest
+        np.stack([a02 * f, a12 * f, r, d10 * f], axis=1),  # z largest
+    ])
+    q = candidates[pick, np.arange(len(R))]
+    return q / np.linalg.norm(q, axis=1, keepdims=True)
+
+
+class Geometry:
+    """The boxes of one assembly, ready to pose: one row per catalog box of each part instance.
+
+    Bodies without boxes (bare joints, the payload) have no row.
+    """
+
+    def __init__(self, assembly: Assembly, payload: float) -> None:
+        chain = assembly.chain().with_payload(payload)
+        self.chain = chain
+        owner, sizes, T_body_box, kinds = [], [], [], []
+        for i, body in enumerate(chain.bodies):
+            kind = assembly.graph.nodes[body.name]["kind"] if body.name in assembly.graph else "other"
+            for size, T in body.boxes:
+                owner.append(i)
+                sizes.append(size)
+                T_body_box.append(T)
+                kinds.append(kind)
+        self.owner = np.array(owner, dtype=int)
+        self.half_sizes = 0.5 * np.array(sizes, dtype=float).reshape(-1, 3)
+        self.names = [chain.bodies[i].name for i in owner]
+        self.labels = [f"{chain.bodies[i].name} ({chain.bodies[i].part})" for i in owner]
+        self.colors = packed(_KIND_COLORS.get(k, BASE_COLOR) for k in kinds)
+        joint_of = np.array([b.joint for b in chain.bodies], dtype=int)
+        T_joint_body = np.array([b.T_joint_body for b in chain.bodies], dtype=float).reshape(-1, 4, 4)
+        self._joint = joint_of[self.owner]
+        self._T_joint_box = T_joint_body[self.owner] @ np.array(T_body_box, dtype=float).reshape(-1, 4, 4)
+
+    def __len__(self) -> int:
+        return len(self.owner)
+
+    def box_poses(self, q: np.ndarray) -> np.ndarray:
+        """(P, B, 4, 4) world poses of the B boxes at P postures ``q`` (P, N) [rad].
+
+        The frames of :meth:`grammar.SerialChain.body_poses`, vectorised over the postures.
+        """
+        chain = self.chain
+        q = np.asarray(q, dtype=float).reshape(-1, chain.dof)
+        P = len(q)
+        frames = [np.broadcast_to(chain.T_world_base, (P, 4, 4))]
+        for i, joint in enumerate(chain.joints):
+            k = np.asarray(joint.axis, dtype=float)
+            K = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+            s, c = np.sin(q[:, i])[:, None, None], np.cos(q[:, i])[:, None, None]
+            R = np.zeros((P, 4, 4))
+            R[:, :3, :3] = np.eye(3) + s * K + (1.0 - c) * (K @ K)
+            R[:, 3, 3] = 1.0
+            frames.append(frames[-1] @ joint.T_parent_joint @ R)
+        return np.stack(frames, axis=1)[:, self._joint] @ self._T_joint_box
+
+
+class _Rows:
+    """Rows of one entity, sent as columns: per-instance fields (all of one length per row) and
+    per-row fields (one value per row)."""
+
+    def __init__(self, archetype: Any) -> None:
+        self.archetype = archetype
+        self._reset()
+
+    def _reset(self) -> None:
+        self.times: list[int] = []
+        self.lengths: list[int] = []
+        self.instance: dict[str, list[Any]] = defaultdict(list)
+        self.per_row: dict[str, list[Any]] = defaultdict(list)
+
+    def add(self, time: int, length: int, per_row: dict[str, Any] | None = None, **instance: Any) -> None:
+        self.times.append(time)
+        self.lengths.append(length)
+        for key, value in instance.items():
+            self.instance[key].append(value)
+        for key, value in (per_row or {}).items():
+            self.per_row[key].append(value)
+
+    def send(self, rec: rr.RecordingStream, path: str) -> None:
+        if not self.times:
+            return
+        columns: list[Any] = []
+        if self.instance:
+            joined = {k: _concatenate(v) for k, v in self.instance.items()}
+            columns += list(self.archetype.columns(**joined).partition(self.lengths))
+        if self.per_row:
+            columns += list(self.archetype.columns(**self.per_row))
+        rec.send_columns(path, indexes=[rr.TimeColumn(TIMELINE, sequence=self.times)], columns=columns)
+        self._reset()
+
+
+def _concatenate(values: list[Any]) -> Any:
+    if values and isinstance(values[0], np.ndarray):
+        return np.concatenate(values)
+    return [x for v in values for x in v]
+
+
+class _Front:
+    """The non-dominated feasible points so far, against a fixed reference point."""
+
+    def __init__(self, reference: tuple[float, float]) -> None:
+        self.reference = reference
+        self.points = np.zeros((0, 2))
+        self.trials: list[int] = []
+        self.hypervolume = 0.0  # fraction of the reference box
+
+    def add(self, e_x: float, e_tau: float, trial: int) -> bool:
+        """Add a point; True when the front changed."""
+        p = self.points
+        if len(p) and np.any((p[:, 0] <= e_x) & (p[:, 1] <= e_tau) & ((p[:, 0] < e_x) | (p[:, 1] < e_tau))):
+            return False
+        points = np.vstack([p, [e_x, e_tau]])
+        trials = self.trials + [trial]
+        keep = non_dominated(points)
+        order = sorted(keep, key=lambda i: (points[i, 0], points[i, 1]))
+        self.points, self.trials = points[order], [trials[i] for i in order]
+        ref = self.reference
+        self.hypervolume = hypervolume(self.points, ref) / (ref[0] * ref[1])
+        return True
+
+    def plot(self) -> np.ndarray:
+        """The front in plot coordinates, in order of E_x."""
+        return plot_xy(self.points, self.reference)
+
+
+def plot_xy(points: np.ndarray, reference: tuple[float, float]) -> np.ndarray:
+    """(E_x, E_tau) rows in the front's plot coordinates: divided by the reference, E_tau up
+    (the 2D view's y axis points down)."""
+    return np.asarray(points, dtype=float).reshape(-1, 2) / np.array([reference[0], -reference[1]])
