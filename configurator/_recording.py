@@ -32,23 +32,26 @@ timeline ``trial`` (the Optuna trial number):
   every trial, as a fraction of the reference box): time series.
 
 Cost: the per-trial data is gathered in numpy arrays and sent with one ``send_columns`` call per
-entity and batch of :data:`BATCH_TRIALS` trials, not one ``log`` call per entity and trial.
+entity and batch of :data:`BATCH_TRIALS` trials, not one ``log`` call per entity and trial. What
+does not depend on the base position (the boxes, the assembly document and its instructions'
+layout) is made once per derivation (``_scene._Derived``): a search revisits many.
 """
 
 from __future__ import annotations
 
+import functools
 import os
 import sys
 import uuid
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any, Iterable, Sequence
 
 import numpy as np
 import optuna
 import rerun as rr
 import rerun.blueprint as rrb
 
-from grammar import Assembly, Grammar, GrammarError
+from grammar import Derivation, Grammar, GrammarError
 
 from ._candidate import CandidateResult, build
 from ._design import Design
@@ -70,8 +73,9 @@ from ._scene import (
     _MISSED_PACKED,
     _FRONT_PACKED,
     _BASE_PACKED,
-    quaternions_xyzw,
+    quaternions_xyzw,  # noqa: F401 (read from here by the tests)
     Geometry,
+    _Derived,
     _Rows,
     _Front,
     plot_xy,
@@ -109,6 +113,14 @@ BATCH_TRIALS = 256
 REACHED_TOLERANCE = 1e-3
 #: Axis ticks of the front, as fractions of the reference point.
 TICKS = (0.0, 0.25, 0.5, 0.75, 1.0)
+#: Derivations whose boxes and document are kept (a search revisits many of them; some 40 kB each).
+DERIVATIONS_KEPT = 1024
+
+
+@functools.cache
+def _pose_paths(targets: int) -> tuple[str, ...]:
+    return tuple(POSE.format(k=k) for k in range(1, targets + 1))
+
 
 def reference_point(rows: Iterable[tuple[CandidateResult, bool]]) -> tuple[float, float]:
     """1.1 x the worst feasible (E_x, E_tau) (1 for an objective that is 0 throughout)."""
@@ -221,6 +233,7 @@ class _Recorder:
         self.rows: dict[str, _Rows] = {}
         self.pending = 0
         self._front_rows: tuple[dict[str, Any], dict[str, Any]] | None = None
+        self.derived: dict[Derivation, _Derived | None] = {}
 
     def _row(self, path: str, archetype: Any) -> _Rows:
         if path not in self.rows:
@@ -237,19 +250,16 @@ class _Recorder:
         n, task = record.number, self.task
         design, result, feasible = record.design, record.result, record.feasible
         self._row(CANDIDATE, rr.Clear).add(n, 0, per_row={"is_recursive": True})
-        assembly = None
+        derived = None
         if design is not None:
-            try:
-                assembly = build(self.grammar, design)
-            except GrammarError:
-                assembly = None
+            derived = self._derived(design)
             self._row(BASE, rr.Points3D).add(n, 1, positions=np.array([design.base_xyz], dtype=float),
                                              colors=_BASE_PACKED[None], radii=np.array([MARK_UI]))
-        if assembly is not None and result is not None:
-            self._parts(n, Geometry(assembly, task.payload), result)
+        if derived is not None and result is not None:
+            self._parts(n, derived.geometry, design.base_xyz, result)
         text = summary(record)
-        if assembly is not None:
-            text += "\n\n" + self._instructions(n, assembly)
+        if derived is not None:
+            text += "\n\n" + derived.instructions(design.base_xyz, f"{task.name}: trial {n}")
         elif design is not None:
             text += "\n\nNo assembly: the design does not derive in this catalog."
         self._row(INSTRUCTIONS, rr.TextDocument).add(n, 0, per_row={"text": text, "media_type": rr.MediaType.MARKDOWN})
@@ -258,32 +268,36 @@ class _Recorder:
         if self.pending >= BATCH_TRIALS:
             self.flush()
 
-    def _instructions(self, number: int, assembly: Assembly) -> str:
-        from grammar import assembly_instructions, xacro_document
+    def _derived(self, design: Design) -> _Derived | None:
+        """The derivation's boxes and document, made once per derivation; None if it does not derive."""
+        key = design.derivation
+        if key not in self.derived:
+            try:
+                assembly = build(self.grammar, design)
+            except GrammarError:
+                assembly = None
+            if len(self.derived) >= DERIVATIONS_KEPT:
+                del self.derived[next(iter(self.derived))]
+            self.derived[key] = None if assembly is None else _Derived(assembly, self.task.payload)
+        return self.derived[key]
 
-        try:
-            return assembly_instructions(xacro_document(assembly, self.task.payload), title=f"{self.task.name}: trial {number}")
-        except ValueError as exc:  # one candidate's document must not cost the whole recording
-            return f"(no assembly instructions: {exc})"
-
-    def _parts(self, n: int, geometry: Geometry, result: CandidateResult) -> None:
+    def _parts(self, n: int, geometry: Geometry, base_xyz: Sequence[float], result: CandidateResult) -> None:
         if result.targets:
             q = np.array([t.q for t in result.targets], dtype=float)
-            paths = [POSE.format(k=k) for k in range(1, len(result.targets) + 1)]
+            paths = _pose_paths(len(result.targets))
             highlight: set[str] = set()
         else:
-            q, paths = np.zeros((1, geometry.chain.dof)), [POSE_ZERO]
+            q, paths = np.zeros((1, geometry.dof)), [POSE_ZERO]
             highlight = {name for a, b, _ in result.overlaps for name in (a, b)}
         if len(geometry):
-            T = geometry.box_poses(q)
-            quats = quaternions_xyzw(T[..., :3, :3]).reshape(len(paths), len(geometry), 4)
+            T = geometry.box_poses(q, base_xyz)
             colors = geometry.colors
             if highlight:
                 colors = np.where([name in highlight for name in geometry.names], _OVERLAP_PACKED, colors).astype(np.uint32)
-            for path, T_k, q_k in zip(paths, T, quats):
+            for path, T_k in zip(paths, T):  # the rows turn the rotations into quaternions when sent
                 self._row(path, rr.Boxes3D).add(
                     n, len(geometry), per_row={"fill_mode": _BOX_FILL},
-                    centers=T_k[:, :3, 3], half_sizes=geometry.half_sizes, quaternions=q_k, colors=colors,
+                    centers=T_k[:, :3, 3], half_sizes=geometry.half_sizes, rotations=T_k[:, :3, :3], colors=colors,
                     labels=geometry.labels,
                 )
         if result.targets:
@@ -291,7 +305,8 @@ class _Recorder:
             reached = np.array([t.reached for t in result.targets], dtype=float)
             ok = np.array([t.error < REACHED_TOLERANCE for t in result.targets])
             colors = np.where(ok, _TARGET_PACKED, _MISSED_PACKED).astype(np.uint32)
-            self._row(ERRORS, rr.LineStrips3D).add(n, len(targets), strips=list(np.stack([targets, reached], axis=1)),
+            # One (targets, 2, 3) array of strips: Rerun converts an array at once, a list strip by strip.
+            self._row(ERRORS, rr.LineStrips3D).add(n, len(targets), strips=np.stack([targets, reached], axis=1),
                                                    colors=colors, radii=np.full(len(targets), LINE_UI))
             self._row(REACHED, rr.Points3D).add(n, len(targets), positions=reached, colors=colors,
                                                 radii=np.full(len(targets), POINT_UI))

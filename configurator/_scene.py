@@ -1,5 +1,6 @@
-"""What the recording draws: colours, box geometry posed at many postures, the front, and
-per-entity rows batched into Rerun columns. Entity paths and the layout live in ``_recording``."""
+"""What the recording draws: colours, box geometry posed at many postures, what a derivation
+gives at any base position (its boxes and its assembly instructions), the front, and per-entity
+rows batched into Rerun columns. Entity paths and the layout live in ``_recording``."""
 
 from __future__ import annotations
 
@@ -9,9 +10,8 @@ from typing import Any, Iterable, Sequence
 import numpy as np
 import rerun as rr
 
-from grammar import Assembly
-
-from ._pareto import hypervolume, non_dominated
+from grammar import Assembly, assembly_instructions, xacro_document
+from grammar._document import AssemblyDocument, read_document
 
 #: The sequence timeline every candidate is logged on (the Optuna trial number).
 TIMELINE = "trial"
@@ -35,6 +35,7 @@ JOINT_COLORS = (
 POINT_UI, FRONT_UI, CURRENT_UI, LINE_UI, MARK_UI = -3.0, -6.0, -9.0, -1.0, -5.0
 
 _BOX_FILL = rr.components.FillMode.TransparentFillMajorWireframe
+_EYE3, _EYE4 = np.eye(3), np.eye(4)
 _KIND_COLORS = {"module": MODULE_COLOR, "attachment": ATTACHMENT_COLOR, "base_mount": BASE_COLOR}
 
 
@@ -74,12 +75,14 @@ def quaternions_xyzw(R: np.ndarray) -> np.ndarray:
 class Geometry:
     """The boxes of one assembly, ready to pose: one row per catalog box of each part instance.
 
-    Bodies without boxes (bare joints, the payload) have no row.
+    Bodies without boxes (bare joints, the payload) have no row. Nothing here depends on where
+    the base stands: :meth:`box_poses` takes it, so one geometry serves every base position of
+    a derivation.
     """
 
     def __init__(self, assembly: Assembly, payload: float) -> None:
         chain = assembly.chain().with_payload(payload)
-        self.chain = chain
+        self.dof, self._T_world_base = chain.dof, chain.T_world_base  # not the chain: geometries are kept
         owner, sizes, T_body_box, kinds = [], [], [], []
         for i, body in enumerate(chain.bodies):
             kind = assembly.graph.nodes[body.name]["kind"] if body.name in assembly.graph else "other"
@@ -97,28 +100,65 @@ class Geometry:
         T_joint_body = np.array([b.T_joint_body for b in chain.bodies], dtype=float).reshape(-1, 4, 4)
         self._joint = joint_of[self.owner]
         self._T_joint_box = T_joint_body[self.owner] @ np.array(T_body_box, dtype=float).reshape(-1, 4, 4)
+        # Per joint: its origin and the cross-product matrix K of its axis and K @ K (Rodrigues).
+        self._joints = []
+        for joint in chain.joints:
+            k = np.asarray(joint.axis, dtype=float)
+            K = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+            self._joints.append((joint.T_parent_joint, K, K @ K))
 
     def __len__(self) -> int:
         return len(self.owner)
 
-    def box_poses(self, q: np.ndarray) -> np.ndarray:
-        """(P, B, 4, 4) world poses of the B boxes at P postures ``q`` (P, N) [rad].
+    def box_poses(self, q: np.ndarray, base_xyz: Sequence[float] | None = None) -> np.ndarray:
+        """(P, B, 4, 4) world poses of the B boxes at P postures ``q`` (P, N) [rad], the base at
+        ``base_xyz`` [m] (the assembly's base position by default).
 
         The frames of :meth:`grammar.SerialChain.body_poses`, vectorised over the postures.
         """
-        chain = self.chain
-        q = np.asarray(q, dtype=float).reshape(-1, chain.dof)
+        q = np.asarray(q, dtype=float).reshape(-1, self.dof)
         P = len(q)
-        frames = [np.broadcast_to(chain.T_world_base, (P, 4, 4))]
-        for i, joint in enumerate(chain.joints):
-            k = np.asarray(joint.axis, dtype=float)
-            K = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+        T_world_base = self._T_world_base
+        if base_xyz is not None:  # as the chain builds it: homogeneous(np.eye(3), base_xyz)
+            T_world_base = _EYE4.copy()
+            T_world_base[:3, 3] = base_xyz
+        frames = [np.broadcast_to(T_world_base, (P, 4, 4))]
+        for i, (T_parent_joint, K, KK) in enumerate(self._joints):
             s, c = np.sin(q[:, i])[:, None, None], np.cos(q[:, i])[:, None, None]
             R = np.zeros((P, 4, 4))
-            R[:, :3, :3] = np.eye(3) + s * K + (1.0 - c) * (K @ K)
+            R[:, :3, :3] = _EYE3 + s * K + (1.0 - c) * KK
             R[:, 3, 3] = 1.0
-            frames.append(frames[-1] @ joint.T_parent_joint @ R)
+            frames.append(frames[-1] @ T_parent_joint @ R)
         return np.stack(frames, axis=1)[:, self._joint] @ self._T_joint_box
+
+
+class _Derived:
+    """What a derivation gives wherever its base stands: its boxes and its assembly document.
+
+    ``instructions(base_xyz, title)`` is ``assembly_instructions(xacro_document(assembly, payload),
+    title)`` of the derivation's assembly with its base at ``base_xyz``: the document is written
+    and read once, then moved to each base (``AssemblyDocument.at_base``), and :meth:`Geometry.box_poses`
+    takes the base position too.
+    """
+
+    def __init__(self, assembly: Assembly, payload: float) -> None:
+        self.geometry = Geometry(assembly, payload)
+        self.base_xyz = assembly.base_xyz
+        self.document: AssemblyDocument | None = None
+        self.error = ""
+        try:
+            self.document = read_document(xacro_document(assembly, payload))
+        except ValueError as exc:  # one candidate's document must not cost the whole recording
+            self.error = f"(no assembly instructions: {exc})"
+
+    def instructions(self, base_xyz: Sequence[float], title: str) -> str:
+        if self.document is None:
+            return self.error
+        base = tuple(float(v) for v in base_xyz)  # as derive keeps it
+        try:
+            return assembly_instructions(self.document if base == self.base_xyz else self.document.at_base(base), title)
+        except ValueError as exc:
+            return f"(no assembly instructions: {exc})"
 
 
 class _Rows:
@@ -148,7 +188,12 @@ class _Rows:
             return
         columns: list[Any] = []
         if self.instance:
-            joined = {k: _concatenate(v) for k, v in self.instance.items()}
+            joined = {}
+            for key, values in self.instance.items():
+                if key == "rotations":  # boxes give 3x3 rotations: their quaternions, for the batch at once
+                    joined["quaternions"] = quaternions_xyzw(_concatenate(values))
+                else:
+                    joined[key] = _concatenate(values)
             columns += list(self.archetype.columns(**joined).partition(self.lengths))
         if self.per_row:
             columns += list(self.archetype.columns(**self.per_row))
@@ -167,27 +212,40 @@ class _Front:
 
     def __init__(self, reference: tuple[float, float]) -> None:
         self.reference = reference
-        self.points = np.zeros((0, 2))
+        self.points: list[tuple[float, float]] = []  # in (E_x, E_tau) order
         self.trials: list[int] = []
         self.hypervolume = 0.0  # fraction of the reference box
 
     def add(self, e_x: float, e_tau: float, trial: int) -> bool:
         """Add a point; True when the front changed."""
-        p = self.points
-        if len(p) and np.any((p[:, 0] <= e_x) & (p[:, 1] <= e_tau) & ((p[:, 0] < e_x) | (p[:, 1] < e_tau))):
+        e_x, e_tau = float(e_x), float(e_tau)
+        if any(x <= e_x and t <= e_tau and (x < e_x or t < e_tau) for x, t in self.points):
             return False
-        points = np.vstack([p, [e_x, e_tau]])
-        trials = self.trials + [trial]
-        keep = non_dominated(points)
-        order = sorted(keep, key=lambda i: (points[i, 0], points[i, 1]))
-        self.points, self.trials = points[order], [trials[i] for i in order]
+        # The new point is on the front: it drops the points it dominates (duplicates stay, as in
+        # _pareto.non_dominated) and goes after those that come before it in (E_x, E_tau) order.
+        kept = [i for i, (x, t) in enumerate(self.points) if not (e_x <= x and e_tau <= t and (e_x < x or e_tau < t))]
+        at = sum(1 for i in kept if self.points[i] <= (e_x, e_tau))
+        order = kept[:at] + [-1] + kept[at:]
+        self.points = [self.points[i] if i >= 0 else (e_x, e_tau) for i in order]
+        self.trials = [self.trials[i] if i >= 0 else trial for i in order]
         ref = self.reference
-        self.hypervolume = hypervolume(self.points, ref) / (ref[0] * ref[1])
+        self.hypervolume = _front_hypervolume(self.points, ref) / (ref[0] * ref[1])
         return True
 
     def plot(self) -> np.ndarray:
         """The front in plot coordinates, in order of E_x."""
         return plot_xy(self.points, self.reference)
+
+
+def _front_hypervolume(front: list[tuple[float, float]], reference: tuple[float, float]) -> float:
+    """_pareto.hypervolume of a front in (E_x, E_tau) order, the same sums in the same order."""
+    ref_x, ref_tau = float(reference[0]), float(reference[1])
+    area, previous = 0.0, ref_tau
+    for x, t in front:
+        if x < ref_x and t < ref_tau:
+            area += (ref_x - x) * (previous - t)
+            previous = t
+    return float(area)
 
 
 def plot_xy(points: np.ndarray, reference: tuple[float, float]) -> np.ndarray:

@@ -67,9 +67,14 @@ def is_proper_rotation(R: np.ndarray, tol: float = ROTATION_TOLERANCE) -> bool:
     )
 
 
+#: The 4x4 identity, to copy (cheaper than np.eye: transforms are made by the thousand).
+_EYE4 = np.eye(4)
+_EYE4.setflags(write=False)
+
+
 def homogeneous(R: np.ndarray, p: np.ndarray | tuple[float, ...]) -> np.ndarray:
     """4x4 transform from rotation ``R`` and translation ``p`` [m]."""
-    T = np.eye(4)
+    T = _EYE4.copy()
     T[:3, :3] = R
     T[:3, 3] = p
     return T

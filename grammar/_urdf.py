@@ -14,17 +14,19 @@ tools such as KDL reject an inertial there. Gravity is not part of a URDF; the c
 
 from __future__ import annotations
 
+import functools
 import re
 import threading
 import xml.dom.minidom
 from dataclasses import dataclass
+from typing import Callable, TypeVar
 from xml.sax.saxutils import quoteattr
 
 import numpy as np
 import xacro
 
 from ._assembly import Assembly
-from ._catalog import Part
+from ._catalog import Catalog, Part
 from ._spatial import rpy_from_rotation
 from ._xacro_macros import (
     MATERIALS,
@@ -42,11 +44,13 @@ from ._xacro_macros import (
 )
 
 _XACRO_NS = "http://www.ros.org/wiki/xacro"
+T_ = TypeVar("T_")
+_DOLLARS = re.compile(r"(\$+)(?=[{(])")
 # xacro keeps its file and macro stacks in module globals: one expansion at a time.
 _XACRO_LOCK = threading.Lock()
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(eq=False)
 class _Instance:
     """One part instance, where it goes (``T`` in its parent's frame) and its assembly step text."""
 
@@ -62,7 +66,24 @@ class _Instance:
 
 def _origin(T: np.ndarray) -> tuple[str, str]:
     """(xyz, rpy) text of a 4x4 transform."""
-    return vec(T[:3, 3]), vec(rpy_from_rotation(T[:3, :3]))
+    return _origin_text(np.ascontiguousarray(T, dtype=float).tobytes())
+
+
+@functools.lru_cache(maxsize=4096)
+def _origin_text(T: bytes) -> tuple[str, str]:
+    """:func:`_origin` of a transform given by its bytes: the same few recur in every document."""
+    M = np.frombuffer(T).reshape(4, 4)
+    return vec(M[:3, 3]), _rpy_text(M[:3, :3].tobytes())
+
+
+@functools.lru_cache(maxsize=4096)
+def _rpy_text(rotation: bytes) -> str:
+    """The rpy text of a 3x3 rotation given by its bytes."""
+    return vec(rpy_from_rotation(np.frombuffer(rotation).reshape(3, 3)))
+
+
+#: quoteattr, kept: the same names and numbers recur in every document.
+_quote = functools.lru_cache(maxsize=8192)(quoteattr)
 
 
 def _instances(assembly: Assembly) -> list[_Instance]:
@@ -78,11 +99,10 @@ def _instances(assembly: Assembly) -> list[_Instance]:
             T[:3, 3] = assembly.base_xyz
             text = f"base mount {part.id} at {vec(assembly.base_xyz)} m in the world"
         else:
-            (parent,) = g.predecessors(name)
-            edge = g.edges[parent, name]
+            ((parent, edge),) = g.pred[name].items()
             T = edge["T"]
             if kind == "module":
-                joint = next(f"joint_{d['joint']}" for _, _, d in g.out_edges(name, data=True) if d["kind"] == "joint")
+                joint = next(f"joint_{d['joint']}" for d in g.succ[name].values() if d["kind"] == "joint")
                 where = "on base" if parent == "base" else f"on the face of {parent}, connection {edge['connection']}"
                 text += f" {where}, carrying {joint}"
             else:
@@ -159,7 +179,7 @@ def xacro_document(assembly: Assembly, payload: float = 0.0) -> str:
     arguments the template ignores: ``mass_kg`` (every part), ``mount`` (attachments),
     ``connection``, ``placement`` and ``placement_rpy`` (modules on an attachment).
     """
-    names = macro_names(assembly.grammar.catalog)
+    names = _macro_names(assembly.grammar.catalog)
     instances = _instances(assembly)
     lines = _head(assembly, xacro_ns=True)
     lines.append("  <!-- parts: one macro per catalog part used -->")
@@ -168,7 +188,7 @@ def xacro_document(assembly: Assembly, payload: float = 0.0) -> str:
         key = (inst.kind, inst.part.id)
         if key not in seen:
             seen.add(key)
-            lines.append(macro_xml(inst.kind, inst.part, names[key]))
+            lines.append(_macro_text(inst.kind, inst.part, names[key]))
     lines.append("  <!-- assembly: one macro call per part instance, in the order of building -->")
     for inst in instances:
         xyz, rpy = _origin(inst.T)
@@ -183,11 +203,35 @@ def xacro_document(assembly: Assembly, payload: float = 0.0) -> str:
             if is_continuous(inst.part):
                 attrs["length"] = fmt(inst.length)
         attrs |= _info(assembly, inst)
-        call = " ".join(f'{k}={quoteattr(v)}' for k, v in attrs.items())
+        call = " ".join(f'{k}={_quote(v)}' for k, v in attrs.items())
         lines += [f"  <!-- {inst.comment} -->", f"  <xacro:{names[(inst.kind, inst.part.id)]} {call}/>"]
     lines += _tool(assembly, payload, len(instances) + 1)
     lines.append("</robot>")
     return "\n".join(lines) + "\n"
+
+
+#: Values made from catalog entries, by the entry's identity: hashing a frozen entry hashes all
+#: of it, and every document asks for the same few (see _kept).
+_KEPT: dict[tuple, tuple[object, object]] = {}
+
+
+def _kept(entry: object, what: tuple, make: Callable[[], T_]) -> T_:
+    """``make()``, kept for ``entry`` (a catalog or a part) and ``what`` while ``entry`` is alive."""
+    key = (id(entry),) + what
+    kept = _KEPT.get(key)
+    if kept is None or kept[0] is not entry:
+        if len(_KEPT) >= 16384:
+            _KEPT.clear()
+        kept = _KEPT[key] = (entry, make())
+    return kept[1]  # type: ignore[return-value]
+
+
+def _macro_names(catalog: Catalog) -> dict[tuple[str, str], str]:
+    return _kept(catalog, ("names",), lambda: macro_names(catalog))
+
+
+def _macro_text(kind: str, part: Part, name: str) -> str:
+    return _kept(part, ("macro", kind, name), lambda: macro_xml(kind, part, name))
 
 
 def _info(assembly: Assembly, inst: _Instance) -> dict[str, str]:
@@ -199,14 +243,15 @@ def _info(assembly: Assembly, inst: _Instance) -> dict[str, str]:
         info["mount"] = g.nodes[inst.name]["mount"]
     elif inst.kind == "module" and inst.parent != "base":
         cid = g.edges[inst.parent, inst.name]["connection"]
-        connection = assembly.grammar.connection(cid)
         # Ids of expanded entries end in /<mount>/<placement>; a one-way entry keeps its bare id.
         info["connection"] = cid
         info["placement"] = cid.rsplit("/", 1)[1] if "/" in cid else ""
-        info["placement_rpy"] = vec(rpy_from_rotation(connection.placement.matrix()[:3, :3]))
-    info["mass_kg"] = fmt(inst.part.inertial(inst.length or 0.0).mass)
+        info["placement_rpy"] = _kept(assembly.grammar.catalog, ("placement", cid), lambda: _rpy_text(
+            np.array(assembly.grammar.connection(cid).placement.rotation, dtype=float).tobytes()))
+    length = inst.length or 0.0
+    info["mass_kg"] = _kept(inst.part, ("mass", length), lambda: fmt(inst.part.inertial(length).mass))
     # xacro evaluates call arguments: keep a "${" or "$(" in a catalog name literal.
-    return {k: re.sub(r"(\$+)(?=[{(])", r"$\1", v) for k, v in info.items()}
+    return {k: _DOLLARS.sub(r"$\1", v) if "$" in v else v for k, v in info.items()}
 
 
 def expand_xacro(document: str) -> str:

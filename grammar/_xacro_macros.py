@@ -200,6 +200,7 @@ def is_continuous(part: Part) -> bool:
     return isinstance(part, Attachment) and part.length is not None
 
 
+@functools.lru_cache(maxsize=4096)  # the same step comments recur in the documents of a search
 def comment_text(text: str) -> str:
     """Text safe inside an XML comment (no ``--``)."""
     return re.sub(r"-(?=-)", "- ", " ".join(text.split()))
