@@ -11,7 +11,7 @@ import numpy as np
 import rerun as rr
 
 from grammar import Assembly, assembly_instructions, xacro_document
-from grammar._document import AssemblyDocument, read_document
+from grammar import AssemblyDocument, read_document
 
 #: The sequence timeline every candidate is logged on (the Optuna trial number).
 TIMELINE = "trial"

@@ -11,9 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from grammar import resolve_catalog_path
-from grammar._spatial import rotation_from_rpy
-from grammar._toml import Table, load_toml
+from grammar import Table, load_toml, resolve_catalog_path, rotation_from_rpy
 
 from ._errors import TaskError
 from ._target import Target

@@ -19,14 +19,22 @@ from ._catalog import (
 )
 from ._catalog_load import load_catalog, resolve_catalog_path
 from ._chain import GRAVITY, ChainBody, ChainJoint, SerialChain
+from ._document import AssemblyDocument, read_document
 from ._errors import CatalogError, DerivationError, GrammarError
 from ._grammar import END, START, Derivation, End, Grammar
 from ._instructions import assembly_instructions
 from ._overlap import Overlap, OverlapReport, check_overlaps
+from ._spatial import rotation_from_rpy
+from ._toml import Table, load_toml
 from ._urdf import expand_xacro, urdf_string, xacro_document
 from ._xacro_macros import VELOCITY_LIMIT
 
 __all__ = [
+    "AssemblyDocument",
+    "Table",
+    "load_toml",
+    "read_document",
+    "rotation_from_rpy",
     "CATALOG_DIR",
     "END",
     "GRAVITY",
