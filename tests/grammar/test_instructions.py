@@ -5,7 +5,6 @@ from __future__ import annotations
 import re
 import xml.etree.ElementTree as ET
 from collections import Counter
-from functools import lru_cache
 
 import numpy as np
 import pytest
@@ -24,21 +23,12 @@ from grammar import (
     urdf_string,
     xacro_document,
 )
+from testkit import assembly, grammar_of
 
 STEP = re.compile(r"^(\d+)\. \*\*(Base mount|Module|Attachment|Payload)\*\* (.*)$", re.M)
 PART_ROW = re.compile(r"^\| (\d+) \| `([^`]+)` \| (base mount|module|attachment) \| .* \| ([\d.]+) \|$", re.M)
 JOINT_ROW = re.compile(r"^\| `(joint_\d+)` \| `(module_\d+)` \| \(([^)]*)\) \|", re.M)
 KINDS = {"base_mount": "base mount", "module": "module", "attachment": "attachment"}
-
-
-@lru_cache(maxsize=None)
-def grammar_of(name: str) -> Grammar:
-    return Grammar(load_catalog(resolve_catalog_path(name)))
-
-
-def assembly(catalog: str, seed: int, joints: int, base_xyz: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> Assembly:
-    g = grammar_of(catalog)
-    return derive(g, g.random(np.random.default_rng(seed), joints), base_xyz)
 
 
 def section(text: str, heading: str) -> str:

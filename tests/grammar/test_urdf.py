@@ -6,7 +6,6 @@ import io
 import re
 import xml.etree.ElementTree as ET
 from dataclasses import replace
-from functools import lru_cache
 
 import numpy as np
 import pinocchio as pin
@@ -20,28 +19,15 @@ from grammar import (
     Assembly,
     Attachment,
     Box,
-    Grammar,
-    derive,
     expand_xacro,
-    load_catalog,
-    resolve_catalog_path,
     urdf_string,
     xacro_document,
 )
 from grammar._xacro_macros import macro_names, macro_xml
+from testkit import assembly, grammar_of
 
 TOL = 1e-9
 XACRO_NS = "{http://www.ros.org/wiki/xacro}"
-
-
-@lru_cache(maxsize=None)
-def grammar_of(name: str) -> Grammar:
-    return Grammar(load_catalog(resolve_catalog_path(name)))
-
-
-def assembly(catalog: str, seed: int, joints: int, base_xyz: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> Assembly:
-    g = grammar_of(catalog)
-    return derive(g, g.random(np.random.default_rng(seed), joints), base_xyz)
 
 
 def random_q(a: Assembly, seed: int) -> np.ndarray:
