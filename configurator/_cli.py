@@ -54,6 +54,7 @@ def _parser() -> argparse.ArgumentParser:
     solve.add_argument("--trials", type=int, help="trial budget (overrides [search] trials)")
     solve.add_argument("--seed", type=int, help="random seed (overrides [search] seed)")
     solve.add_argument("--joints", help="joint counts to explore, e.g. 2,3 (overrides [search] joints)")
+    solve.add_argument("--sampler", help="tpe (default), nsga2 or random (overrides [search] sampler)")
     solve.add_argument("--out", help="run folder (default runs/<name>)")
     solve.add_argument("--storage", help="Optuna storage URL (postgresql://..., sqlite:///...); default a journal file in the run folder")
     solve.add_argument("--workers", type=int, default=1, help="local worker processes on one study (default 1)")

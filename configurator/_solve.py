@@ -58,7 +58,8 @@ class Progress:
 
 def prepare(args: argparse.Namespace) -> tuple[Task, Grammar, Path, SearchSettings]:
     """Every check that can fail on user input, before anything is written."""
-    task = with_overrides(load_task(args.task), trials=args.trials, seed=args.seed, joints=args.joints)
+    task = with_overrides(load_task(args.task), trials=args.trials, seed=args.seed, joints=args.joints,
+                          sampler=args.sampler)
     grammar = Grammar(load_catalog(task.catalog_path))
     if args.workers < 1:
         raise TaskError("command line", "", "--workers", f"must be >= 1, got {args.workers}")
@@ -67,7 +68,7 @@ def prepare(args: argparse.Namespace) -> tuple[Task, Grammar, Path, SearchSettin
     run_dir = Path(args.out) if args.out else Path("runs") / task.name
     if run_dir.exists() and not run_dir.is_dir():
         raise TaskError("command line", "", "--out", f"must be a folder, {run_dir} is a file")
-    return task, grammar, run_dir, SearchSettings(storage=args.storage, workers=args.workers)
+    return task, grammar, run_dir, SearchSettings(storage=args.storage, workers=args.workers, sampler=task.sampler)
 
 
 def solve_command(args: argparse.Namespace) -> int:

@@ -17,6 +17,10 @@ from ._errors import TaskError
 from ._target import Target
 
 
+#: Samplers a task may choose: the project's TPE, or Optuna's NSGA-II and random search.
+SAMPLERS = ("tpe", "nsga2", "random")
+
+
 @dataclass(frozen=True, eq=False)
 class Task:
     """A validated task.
@@ -30,6 +34,7 @@ class Task:
         trials: trial budget of one run; seed: the run's random seed.
         payload: mass at the end effector [kg].
         within_rating: whether exceeding a module's rated torque makes a design infeasible.
+        sampler: "tpe" (the paper's method, default), "nsga2" or "random".
         targets: the end-effector targets.
     """
 
@@ -43,6 +48,7 @@ class Task:
     payload: float
     within_rating: bool
     targets: tuple[Target, ...]
+    sampler: str = "tpe"
 
 
 def load_task(path: str | Path) -> Task:
@@ -65,7 +71,7 @@ def load_task(path: str | Path) -> Task:
     base_ranges = tuple(base.range(axis) for axis in ("x", "y", "z"))
 
     search = root.table("search")
-    search.allow_only(("joints", "trials", "seed", "within_rating"))
+    search.allow_only(("joints", "trials", "seed", "within_rating", "sampler"))
     joints = search.require("joints")
     if not isinstance(joints, list) or not joints:
         raise search.fail("joints", f"must be a non-empty list of joint counts, e.g. [2, 3], got {joints!r}")
@@ -75,6 +81,7 @@ def load_task(path: str | Path) -> Task:
     within_rating = search.data.get("within_rating", False)
     if not isinstance(within_rating, bool):
         raise search.fail("within_rating", f"must be true or false, got {within_rating!r}")
+    sampler = search.choice("sampler", SAMPLERS, default="tpe")
 
     payload = 0.0
     if root.has("payload"):
@@ -85,7 +92,8 @@ def load_task(path: str | Path) -> Task:
     targets = tuple(_target(t) for t in root.tables("targets", id_key="name"))
     if not targets:
         raise root.fail("targets", "at least one [[targets]] entry with a position is required")
-    return Task(name, path, catalog_path, base_ranges, joint_counts, trials, seed, payload, within_rating, targets)
+    return Task(name, path, catalog_path, base_ranges, joint_counts, trials, seed, payload, within_rating, targets,
+                sampler)
 
 
 def _target(t: Table) -> Target:
@@ -105,7 +113,12 @@ def _target(t: Table) -> Target:
 
 
 def with_overrides(
-    task: Task, *, trials: int | None = None, seed: int | None = None, joints: str | None = None
+    task: Task,
+    *,
+    trials: int | None = None,
+    seed: int | None = None,
+    joints: str | None = None,
+    sampler: str | None = None,
 ) -> Task:
     """The task with command-line overrides applied (``joints`` as written: ``"2,3"``)."""
     from dataclasses import replace
@@ -119,6 +132,10 @@ def with_overrides(
         if seed < 0:
             raise TaskError(where, "", "--seed", f"must be >= 0, got {seed}")
         task = replace(task, seed=seed)
+    if sampler is not None:
+        if sampler not in SAMPLERS:
+            raise TaskError(where, "", "--sampler", f"must be one of {', '.join(SAMPLERS)}, got {sampler!r}")
+        task = replace(task, sampler=sampler)
     if joints is not None:
         try:
             counts = tuple(sorted({int(n) for n in joints.split(",")}))

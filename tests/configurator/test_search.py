@@ -212,3 +212,12 @@ def test_within_rating_makes_overrated_designs_infeasible(tmp_path: Path) -> Non
     assert all(r["feasible"] == "False" for r in over)
     assert {d["trial"] for d in front["designs"]}.isdisjoint(int(r["number"]) for r in over)
     assert all(d["within_rating"] for d in front["designs"])
+
+
+def test_the_sampler_is_a_task_setting(tmp_path: Path) -> None:
+    task = _task(tmp_path, trials=20)
+    front = _solve(task, tmp_path / "n", "--sampler", "nsga2")
+    assert front["trials"] == 20 and front["designs"]
+    _solve(task, tmp_path / "t")
+    # The first trials of both are random draws; after them, NSGA-II and TPE choose differently.
+    assert _rows(tmp_path / "n")[-5:] != _rows(tmp_path / "t")[-5:]

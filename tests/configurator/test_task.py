@@ -61,6 +61,7 @@ BAD = {
     "unknown catalog": (('catalog = "actuator_module"', 'catalog = "lego"'), "catalog", "must name a catalog"),
     "bad joints": (("joints = [2, 3]", "joints = [0]"), "search: joints", "must be >= 1"),
     "zero axis": (("axis = [0, 0, 2]", "axis = [0, 0, 0]"), "targets[1]: axis", "non-zero"),
+    "unknown sampler": (("seed = 1", 'seed = 1\nsampler = "cmaes"'), "search: sampler", "must be one of tpe, nsga2, random"),
 }
 
 
@@ -80,7 +81,8 @@ def test_bad_task_is_one_line_exit_2_and_writes_nothing(tmp_path: Path, capsys: 
 
 @pytest.mark.parametrize(
     "flags, rule",
-    [(["--trials", "0"], "--trials: must be >= 1"), (["--joints", "a,b"], "--joints"), (["--workers", "0"], "--workers")],
+    [(["--trials", "0"], "--trials: must be >= 1"), (["--joints", "a,b"], "--joints"), (["--workers", "0"], "--workers"),
+     (["--sampler", "grid"], "--sampler: must be one of tpe, nsga2, random")],
 )
 def test_bad_flags(tmp_path: Path, capsys: pytest.CaptureFixture, flags: list[str], rule: str) -> None:
     (tmp_path / "t.toml").write_text(GOOD)
