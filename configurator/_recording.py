@@ -55,7 +55,7 @@ from grammar import Derivation, Grammar, GrammarError
 
 from ._candidate import CandidateResult, build
 from ._design import Design
-from ._results import TrialRecord, records
+from ._results import TrialRecord, record_of, records
 from ._scene import (
     TARGET_COLOR,
     REGION_COLOR,
@@ -363,6 +363,55 @@ def _spawn_or_warn() -> str | None:
     except ConfiguratorError as exc:
         print(f"configurator: no live viewer: {exc}; writing the recording only", file=sys.stderr)
         return None
+
+
+class LiveRecording:
+    """An Optuna callback that streams every finished trial to a live viewer at ``url``.
+
+    The saved recording scales the front by the study's worst feasible point, known only at the
+    end; live, the scale is fixed by the first feasible candidate (x 2), so later points may
+    fall outside the unit box. Only the trials of this process are streamed.
+    """
+
+    def __init__(self, url: str, task: Task, grammar: Grammar) -> None:
+        self.task, self.grammar, self.url = task, grammar, url
+        self.rec: rr.RecordingStream | None = None
+        self.recorder: _Recorder | None = None
+        self.waiting: list[TrialRecord] = []
+
+    def _start(self, study: optuna.Study, reference: tuple[float, float]) -> None:
+        rec = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id(self.task, study), send_properties=False)
+        rec.set_log_time_enabled(False)
+        rec.set_sinks(rr.GrpcSink(self.url), default_blueprint=blueprint())
+        rec.send_recording_name(f"{self.task.name} (live)")
+        _log_static(rec, self.task, reference)
+        self.rec, self.recorder = rec, _Recorder(rec, self.task, self.grammar, reference)
+
+    def __call__(self, study: optuna.Study, trial: optuna.trial.FrozenTrial) -> None:
+        row = record_of(trial, self.task.within_rating)
+        if self.recorder is None:
+            # Candidates before the first feasible one wait for the front's scale.
+            self.waiting.append(row)
+            if not row.feasible:
+                return
+            self._start(study, (2.0 * max(row.result.e_x, 1e-3), 2.0 * max(row.result.e_tau, 1e-3)))
+            rows, self.waiting = self.waiting, []
+        else:
+            rows = [row]
+        for r in rows:
+            self.recorder.add(r)
+        self.recorder.flush()
+
+    def close(self) -> None:
+        if self.rec is not None:
+            self.rec.flush()
+            self.rec.disconnect()
+
+
+def live_recording(task: Task, grammar: Grammar) -> LiveRecording | None:
+    """A live stream to a (spawned) viewer, or None with a warning when no viewer can start."""
+    url = _spawn_or_warn()
+    return None if url is None else LiveRecording(url, task, grammar)
 
 
 def record_run(run_dir: Path, task: Task, grammar: Grammar, study: optuna.Study, spawn: bool = False) -> Path:

@@ -50,14 +50,16 @@ class TrialRecord:
 
 def records(study: optuna.Study, within_rating: bool = False) -> list[TrialRecord]:
     """Finished trials in trial-number order; ``within_rating`` as the task's search setting."""
-    out = []
-    for t in study.get_trials(deepcopy=False):
-        if t.state == optuna.trial.TrialState.RUNNING or t.state == optuna.trial.TrialState.WAITING:
-            continue
-        design = Design.from_json(t.user_attrs[ATTR_DESIGN]) if ATTR_DESIGN in t.user_attrs else None
-        result = CandidateResult.from_json(t.user_attrs[ATTR_RESULT]) if ATTR_RESULT in t.user_attrs else None
-        out.append(TrialRecord(t.number, t.state.name, design, result, dict(t.params), within_rating))
+    unfinished = (optuna.trial.TrialState.RUNNING, optuna.trial.TrialState.WAITING)
+    out = [record_of(t, within_rating) for t in study.get_trials(deepcopy=False) if t.state not in unfinished]
     return sorted(out, key=lambda r: r.number)
+
+
+def record_of(t: optuna.trial.FrozenTrial, within_rating: bool = False) -> TrialRecord:
+    """One finished trial as the outputs see it."""
+    design = Design.from_json(t.user_attrs[ATTR_DESIGN]) if ATTR_DESIGN in t.user_attrs else None
+    result = CandidateResult.from_json(t.user_attrs[ATTR_RESULT]) if ATTR_RESULT in t.user_attrs else None
+    return TrialRecord(t.number, t.state.name, design, result, dict(t.params), within_rating)
 
 
 def pareto_designs(rows: Iterable[TrialRecord]) -> list[tuple[TrialRecord, bool]]:

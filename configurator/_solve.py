@@ -75,17 +75,28 @@ def solve_command(args: argparse.Namespace) -> int:
     task, grammar, run_dir, settings = prepare(args)
     run_dir.mkdir(parents=True, exist_ok=True)
     progress = Progress(task.trials, args.quiet)
+    callbacks = [progress]
+    live = None
+    if getattr(args, "spawn", False):
+        from ._recording import live_recording
+
+        live = live_recording(task, grammar)
+        if live is not None:
+            callbacks.append(live)
     try:
-        study = run_search(task, run_dir, settings, callbacks=[progress])
+        study = run_search(task, run_dir, settings, callbacks=callbacks)
     finally:
         progress.close()
+        if live is not None:
+            live.close()
     from ._results import write_outputs
 
     front = write_outputs(run_dir, task, grammar, study)
     if not getattr(args, "no_recording", False):
         from ._recording import record_run
 
-        record_run(run_dir, task, grammar, study, spawn=getattr(args, "spawn", False))
+        # With --spawn the viewer already has every candidate, streamed live: write the file only.
+        record_run(run_dir, task, grammar, study)
     if not args.quiet:
         _summary(run_dir, front, study)
     return 0

@@ -269,3 +269,44 @@ def test_view_errors_and_command(tmp_path: Path, capsys: pytest.CaptureFixture[s
     assert command[1:-1] == ["--serve-web", "--web-viewer-port", "9123", "--bind", "127.0.0.1"]
     assert viewer_command(tmp_path / R.RECORDING_NAME)[1:] == ["--bind", "127.0.0.1", str(tmp_path / R.RECORDING_NAME)]
     assert "CI" in viewer_env() or "FORCE_RERUN_ANALYTICS" in viewer_env()
+
+
+def test_spawn_streams_every_trial_live(tmp_path: Path) -> None:
+    """--spawn's callback streams each finished trial; a headless Rerun server saves what it gets."""
+    import os
+    import signal
+    import socket
+    import subprocess
+    import time
+
+    from configurator._recording import LiveRecording
+    from configurator._search import SearchSettings, run_search
+    from configurator._task import load_task, with_overrides
+    from configurator._view import rerun_executable, viewer_env
+    from grammar import Grammar, load_catalog
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    saved = tmp_path / "live.rrd"
+    server = subprocess.Popen(
+        [rerun_executable(), "--port", str(port), "--bind", "127.0.0.1", "--save", str(saved)],
+        env=viewer_env(), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True,
+    )
+    try:
+        deadline = time.monotonic() + 20
+        while socket.socket().connect_ex(("127.0.0.1", port)) != 0:
+            assert time.monotonic() < deadline, "the Rerun server did not start"
+            time.sleep(0.1)
+        root = Path(__file__).resolve().parents[2]
+        task = with_overrides(load_task(root / "examples" / "lighting.toml"), trials=12)
+        live = LiveRecording(f"rerun+http://127.0.0.1:{port}/proxy", task, Grammar(load_catalog(task.catalog_path)))
+        (tmp_path / "run").mkdir()
+        run_search(task, tmp_path / "run", SearchSettings(), callbacks=[live])
+        live.close()
+        time.sleep(1.0)
+    finally:
+        os.killpg(server.pid, signal.SIGINT)  # the rerun wrapper and the viewer binary: the whole group
+        server.wait(timeout=20)
+    rows = read_rows(saved)
+    assert sorted(t for t in rows["instructions"] if t is not None) == list(range(12))
