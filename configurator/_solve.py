@@ -112,4 +112,5 @@ def _summary(run_dir: Path, front: dict, study: optuna.Study) -> None:
     if failed:
         reason = failed[0].user_attrs.get(ATTR_RESULT, {}).get("reason", "an exception")
         print(f"{len(failed)} candidates failed, e.g. trial {failed[0].number}: {reason}")
-    print("(* non-dominated across joint counts)")
+    if len({d["joints"] for d in front["designs"]}) > 1:
+        print("(* non-dominated across joint counts)")
