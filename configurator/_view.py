@@ -83,6 +83,8 @@ def view_command(args: argparse.Namespace) -> int:
     port = int(getattr(args, "port", 9090))
     if web and not 0 < port < 65536:
         raise ConfiguratorError(f"--port must be a TCP port (1..65535), got {port}")
+    if not web:
+        require_display()
     command = viewer_command(path, web, port)
     if web:
         print(f"serving {path}: open {web_url(port)} (Ctrl-C to stop)", file=sys.stderr)
@@ -92,10 +94,21 @@ def view_command(args: argparse.Namespace) -> int:
         return 0
 
 
+def require_display() -> None:
+    """Raise unless a native window can open: on Linux the viewer needs X11 or Wayland, and
+    without one it opens its server first and dies after, which looks like a working viewer."""
+    if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        raise ConfiguratorError(
+            "no display for the native Rerun viewer (neither DISPLAY nor WAYLAND_DISPLAY is set); "
+            "`configurator view RUN_DIR --web` serves the recording to a browser instead"
+        )
+
+
 def spawn_viewer(port: int = VIEWER_PORT, timeout: float = 10.0) -> str:
     """Start a native viewer listening on ``port`` (unless one already is); returns its gRPC URL."""
     url = f"rerun+http://{LOCALHOST}:{port}/proxy"
     if not _listening(port):
+        require_display()
         viewer = subprocess.Popen(
             [rerun_executable(), "--port", str(port), "--bind", LOCALHOST, "--expect-data-soon"],
             env=viewer_env(), stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,

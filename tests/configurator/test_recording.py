@@ -310,3 +310,13 @@ def test_spawn_streams_every_trial_live(tmp_path: Path) -> None:
         server.wait(timeout=20)
     rows = read_rows(saved)
     assert sorted(t for t in rows["instructions"] if t is not None) == list(range(12))
+
+
+def test_view_without_a_display_is_one_line(setup: dict, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
+    from configurator._cli import main
+
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    assert main(["view", str(setup["run"])]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "no display" in err and "--web" in err
