@@ -112,12 +112,24 @@ def create_study(task: Task, storage: optuna.storages.BaseStorage, sampler: optu
     )
 
 
-def _worker(task: Task, run_dir: Path, settings: SearchSettings, seed: int, trials: int) -> None:
-    optuna.logging.set_verbosity(optuna.logging.ERROR)
-    storage = open_storage(run_dir, settings.storage)
+def _optimize(
+    task: Task,
+    storage: optuna.storages.BaseStorage,
+    settings: SearchSettings,
+    seed: int,
+    trials: int,
+    callbacks: list[Callable[[optuna.Study, optuna.trial.FrozenTrial], None]] | None = None,
+) -> optuna.Study:
+    """Run ``trials`` trials of the task's study in this process, with its own seed."""
     study = create_study(task, storage, make_sampler(settings.sampler, seed))
     objective = Objective(task, Grammar(load_catalog(task.catalog_path)), known_results(study))
-    study.optimize(objective, n_trials=trials, catch=(Exception,))
+    study.optimize(objective, n_trials=trials, catch=(Exception,), callbacks=callbacks)
+    return study
+
+
+def _worker(task: Task, run_dir: Path, settings: SearchSettings, seed: int, trials: int) -> None:
+    optuna.logging.set_verbosity(optuna.logging.ERROR)
+    _optimize(task, open_storage(run_dir, settings.storage), settings, seed, trials)
 
 
 def run_search(
@@ -136,24 +148,17 @@ def run_search(
     storage = open_storage(run_dir, settings.storage)
     probe = create_study(task, storage, make_sampler(settings.sampler, task.seed))
     seed = task.seed + len(probe.get_trials(deepcopy=False))
-    if settings.workers <= 1:
-        study = create_study(task, storage, make_sampler(settings.sampler, seed))
-        objective = Objective(task, Grammar(load_catalog(task.catalog_path)), known_results(study))
-        study.optimize(objective, n_trials=task.trials, catch=(Exception,), callbacks=callbacks)
-        return study
-    shares = [task.trials // settings.workers + (k < task.trials % settings.workers) for k in range(settings.workers)]
+    workers = max(1, settings.workers)
+    shares = [task.trials // workers + (k < task.trials % workers) for k in range(workers)]
     context = multiprocessing.get_context("spawn")
     helpers = [
         context.Process(target=_worker, args=(task, run_dir, settings, seed + k, shares[k]))
-        for k in range(1, settings.workers)
+        for k in range(1, workers)
     ]
     for p in helpers:
         p.start()
-    study = create_study(task, storage, make_sampler(settings.sampler, seed))
-    objective = Objective(task, Grammar(load_catalog(task.catalog_path)), known_results(study))
     try:
-        study.optimize(objective, n_trials=shares[0], catch=(Exception,), callbacks=callbacks)
+        return _optimize(task, storage, settings, seed, shares[0], callbacks)
     finally:
         for p in helpers:
             p.join()
-    return study
