@@ -9,7 +9,6 @@ from collections import Counter
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
-from hypothesis import strategies as st
 
 from grammar import (
     Assembly,
@@ -23,7 +22,7 @@ from grammar import (
     urdf_string,
     xacro_document,
 )
-from testkit import assembly, grammar_of
+from testkit import assembly, design_strategies, grammar_of
 
 STEP = re.compile(r"^(\d+)\. \*\*(Base mount|Module|Attachment|Payload)\*\* (.*)$", re.M)
 PART_ROW = re.compile(r"^\| (\d+) \| `([^`]+)` \| (base mount|module|attachment) \| .* \| ([\d.]+) \|$", re.M)
@@ -131,13 +130,7 @@ def check_instructions(a: Assembly, payload: float, title: str = "") -> str:
     return text
 
 
-design = dict(
-    catalog=st.sampled_from(["actuator_module", "general"]),
-    seed=st.integers(0, 2**32 - 1),
-    joints=st.integers(1, 6),
-    base=st.tuples(*[st.floats(-1.0, 1.0)] * 3),
-    payload=st.one_of(st.just(0.0), st.floats(0.001, 3.0)),
-)
+design = design_strategies(0.001, 3.0)
 
 
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])

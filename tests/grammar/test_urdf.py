@@ -12,7 +12,6 @@ import pinocchio as pin
 import pytest
 import yourdfpy
 from hypothesis import HealthCheck, given, settings
-from hypothesis import strategies as st
 
 from grammar import (
     VELOCITY_LIMIT,
@@ -24,7 +23,7 @@ from grammar import (
     xacro_document,
 )
 from grammar._xacro_macros import macro_names, macro_xml
-from testkit import assembly, grammar_of
+from testkit import assembly, design_strategies, grammar_of
 
 TOL = 1e-9
 XACRO_NS = "{http://www.ros.org/wiki/xacro}"
@@ -92,13 +91,7 @@ def assert_same_tree(a: dict[str, tuple], b: dict[str, tuple]) -> None:
                 np.testing.assert_allclose(x, y, atol=1e-12, rtol=0, err_msg=key)
 
 
-design = dict(
-    catalog=st.sampled_from(["actuator_module", "general"]),
-    seed=st.integers(0, 2**32 - 1),
-    joints=st.integers(1, 6),
-    base=st.tuples(*[st.floats(-1.0, 1.0)] * 3),
-    payload=st.one_of(st.just(0.0), st.floats(0.0, 2.0)),
-)
+design = design_strategies(0.0, 2.0)
 quick = settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
 
