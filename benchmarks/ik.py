@@ -36,7 +36,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 import grammar  # noqa: E402
 from configurator import Target, solve_ik  # noqa: E402
-from configurator._kinematics import chain_expr, pack, param_size  # noqa: E402
+from configurator.kinematics._kinematics import chain_expr, pack, param_size  # noqa: E402
 
 SUCCESS = 1e-3  #: [m]
 

@@ -14,7 +14,7 @@ Definitions (the paper gives none):
   designs are within 1 mm is printed beside it;
 - E_tau ~ 0: E_tau < ``TAU_TOL`` = 1e-6 N m;
 - a joint is ``yaw`` when its axis is vertical at the zero posture, ``pitch`` when horizontal
-  (``configurator._catalog_summary.joint_kind``), and ``idle`` as well when in every posture
+  (``configurator.cli._catalog_summary.joint_kind``), and ``idle`` as well when in every posture
   the end effector and the mass it carries lie on its axis (it changes neither objective);
 - "the 4-joint front is no better than the 3-joint one": the least E_tau among 4-joint designs
   with E_x ~ 0 is at least ``(1 - NO_BETTER_TOL)`` = 90 % of the 3-joint one's (the hypervolume
@@ -58,13 +58,13 @@ import optuna
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from configurator._candidate import build, evaluate_design  # noqa: E402
-from configurator._catalog_summary import joint_kind, root_joint_kind  # noqa: E402
-from configurator._design import Design  # noqa: E402
-from configurator._pareto import hypervolume, non_dominated  # noqa: E402
-from configurator._results import TrialRecord, records, write_outputs  # noqa: E402
-from configurator._search import JOURNAL_NAME, SearchSettings, create_study, make_sampler, open_storage, run_search  # noqa: E402
-from configurator._task import Task, load_task, with_overrides  # noqa: E402
+from configurator.evaluation._candidate import build, evaluate_design  # noqa: E402
+from configurator.cli._catalog_summary import joint_kind, root_joint_kind  # noqa: E402
+from configurator.evaluation._design import Design  # noqa: E402
+from configurator.results._pareto import hypervolume, non_dominated  # noqa: E402
+from configurator.results._results import TrialRecord, records, write_outputs  # noqa: E402
+from configurator.search._search import JOURNAL_NAME, SearchSettings, create_study, make_sampler, open_storage, run_search  # noqa: E402
+from configurator.task._task import Task, load_task, with_overrides  # noqa: E402
 from grammar import Grammar, load_catalog  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -28,10 +28,10 @@ import time
 
 import numpy as np
 
-from configurator._pareto import hypervolume, non_dominated
-from configurator._results import records
-from configurator._search import ATTR_EVAL_SECONDS, SearchSettings, run_search
-from configurator._task import load_task, with_overrides
+from configurator.results._pareto import hypervolume, non_dominated
+from configurator.results._results import records
+from configurator.search._search import ATTR_EVAL_SECONDS, SearchSettings, run_search
+from configurator.task._task import load_task, with_overrides
 from grammar import Grammar, load_catalog
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -65,7 +65,7 @@ def main() -> None:
         results = {s: run(task, s, workdir) for s in ("tpe", "tpe-default", "random", "nsga2")}
 
         grammar = Grammar(load_catalog(task.catalog_path))
-        from configurator._recording import record_run
+        from configurator.recording._recording import record_run
 
         started = time.perf_counter()
         record_run(results["tpe"]["dir"], task, grammar, results["tpe"]["study"])

@@ -11,17 +11,17 @@ from __future__ import annotations
 from typing import Any
 
 from ._errors import ConfiguratorError, TaskError
-from ._target import Target
-from ._task import Task, load_task
+from .task._target import Target
+from .task._task import Task, load_task
 
 _LAZY = {
-    "Evaluation": "._evaluate",
-    "evaluate": "._evaluate",
-    "IKOptions": "._ik",
-    "IKSolution": "._ik",
-    "solve_ik": "._ik",
-    "SearchSettings": "._search",
-    "run_search": "._search",
+    "Evaluation": ".evaluation._evaluate",
+    "evaluate": ".evaluation._evaluate",
+    "IKOptions": ".kinematics._ik",
+    "IKSolution": ".kinematics._ik",
+    "solve_ik": ".kinematics._ik",
+    "SearchSettings": ".search._search",
+    "run_search": ".search._search",
 }
 
 __all__ = [

@@ -10,7 +10,8 @@ import pytest
 
 import grammar
 from configurator import Evaluation, IKOptions, Target, evaluate, solve_ik
-from configurator import _evaluate, _ik
+from configurator.evaluation import _evaluate
+from configurator.kinematics import _ik
 
 GENERAL = grammar.Grammar(grammar.load_catalog(grammar.resolve_catalog_path("general")))
 ACTUATOR = grammar.Grammar(grammar.load_catalog(grammar.resolve_catalog_path("actuator_module")))

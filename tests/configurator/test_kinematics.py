@@ -16,7 +16,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import grammar
-from configurator import _kinematics as kin
+from configurator.kinematics import _kinematics as kin
 
 TOL = 1e-9
 CATALOGS = {name: grammar.Grammar(grammar.load_catalog(grammar.resolve_catalog_path(name)))

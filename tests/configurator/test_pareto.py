@@ -6,7 +6,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from configurator._pareto import hypervolume, non_dominated
+from configurator.results._pareto import hypervolume, non_dominated
 
 
 def _brute_front(points: np.ndarray) -> list[int]:

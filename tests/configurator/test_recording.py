@@ -16,14 +16,14 @@ import optuna
 import pytest
 from rerun.chunk import RrdReader
 
-from configurator import _recording as R
-from configurator._candidate import build, evaluate_design
-from configurator._cli import main
-from configurator._design import Design
+from configurator.recording import _recording as R
+from configurator.evaluation._candidate import build, evaluate_design
+from configurator.cli._cli import main
+from configurator.evaluation._design import Design
 from configurator._errors import ConfiguratorError
-from configurator._search import ATTR_DESIGN, ATTR_RESULT
-from configurator._task import load_task
-from configurator._view import recording_path, viewer_command, viewer_env
+from configurator.search._search import ATTR_DESIGN, ATTR_RESULT
+from configurator.task._task import load_task
+from configurator.recording._view import recording_path, viewer_command, viewer_env
 from grammar import Derivation, Grammar, check_overlaps, derive, load_catalog
 
 TASK = """
@@ -198,7 +198,7 @@ def test_one_front_point_per_feasible_trial(setup: dict) -> None:
     # The front is re-logged at every trial with the current non-dominated set.
     assert sorted(rows[R.FRONT_PARETO]) == list(range(len(setup["designs"])))
     last = one(rows, R.FRONT_PARETO, 5)["Points2D:labels"]
-    from configurator._pareto import non_dominated
+    from configurator.results._pareto import non_dominated
 
     expected = [feasible[i] for i in non_dominated([(results[n].e_x, results[n].e_tau) for n in feasible])]
     assert sorted(last) == sorted(f"trial {n}" for n in expected)
@@ -279,10 +279,10 @@ def test_spawn_streams_every_trial_live(tmp_path: Path) -> None:
     import subprocess
     import time
 
-    from configurator._recording import LiveRecording
-    from configurator._search import SearchSettings, run_search
-    from configurator._task import load_task, with_overrides
-    from configurator._view import rerun_executable, viewer_env
+    from configurator.recording._recording import LiveRecording
+    from configurator.search._search import SearchSettings, run_search
+    from configurator.task._task import load_task, with_overrides
+    from configurator.recording._view import rerun_executable, viewer_env
     from grammar import Grammar, load_catalog
 
     with socket.socket() as s:
@@ -313,7 +313,7 @@ def test_spawn_streams_every_trial_live(tmp_path: Path) -> None:
 
 
 def test_view_without_a_display_is_one_line(setup: dict, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
-    from configurator._cli import main
+    from configurator.cli._cli import main
 
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)

@@ -11,11 +11,11 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from configurator._candidate import evaluate_design
-from configurator._cli import main
-from configurator._design import Design
-from configurator._pareto import non_dominated
-from configurator._task import load_task
+from configurator.evaluation._candidate import evaluate_design
+from configurator.cli._cli import main
+from configurator.evaluation._design import Design
+from configurator.results._pareto import non_dominated
+from configurator.task._task import load_task
 from grammar import CATALOG_DIR, Grammar, load_catalog
 
 TINY_CATALOG = (CATALOG_DIR / "actuator_module.toml").read_text().split("# Attachment 1 on either shaft end")[0] + """

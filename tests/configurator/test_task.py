@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from configurator._cli import main
-from configurator._task import load_task
+from configurator.cli._cli import main
+from configurator.task._task import load_task
 
 ROOT = Path(__file__).resolve().parents[2]
 EXAMPLES = sorted((ROOT / "examples").glob("*.toml"))
@@ -95,7 +95,7 @@ def test_bad_flags(tmp_path: Path, capsys: pytest.CaptureFixture, flags: list[st
 def test_bad_input_from_the_shell_has_no_traceback(tmp_path: Path) -> None:
     path = tmp_path / "t.toml"
     path.write_text(GOOD.replace("trials = 5", "trials = -3"))
-    proc = subprocess.run([sys.executable, "-m", "configurator._cli", "solve", str(path), "--out", str(tmp_path / "r")],
+    proc = subprocess.run([sys.executable, "-m", "configurator", "solve", str(path), "--out", str(tmp_path / "r")],
                           capture_output=True, text=True)
     assert proc.returncode == 2
     assert proc.stderr.strip().count("\n") == 0 and "Traceback" not in proc.stderr

@@ -115,7 +115,7 @@ def test_the_new_bracket_is_in_the_urdf(extended: Path) -> None:
 
 
 def cli(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "configurator._cli", *args], capture_output=True, text=True,
+    return subprocess.run([sys.executable, "-m", "configurator", *args], capture_output=True, text=True,
                           cwd=REPO, timeout=120)
 
 

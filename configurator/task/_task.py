@@ -13,7 +13,7 @@ import numpy as np
 
 from grammar import Table, load_toml, resolve_catalog_path, rotation_from_rpy
 
-from ._errors import TaskError
+from .._errors import TaskError
 from ._target import Target
 
 

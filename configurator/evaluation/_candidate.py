@@ -14,7 +14,7 @@ import numpy as np
 from grammar import Assembly, GrammarError, Grammar, check_overlaps, derive
 
 from ._design import Design
-from ._task import Task
+from ..task._task import Task
 
 
 #: Objectives are kept to 1e-9 (m for E_x, N m for E_tau).

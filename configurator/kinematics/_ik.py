@@ -40,7 +40,7 @@ from grammar import SerialChain
 from ._compile import BatchCall
 from ._kinematics import pack, torque_scale
 from ._lm import REF_POSE, REF_POSITION, layout, solver_function
-from ._target import Target
+from ..task._target import Target
 
 CONVERGED = 1e-9  #: [m] a sample with this residual needs no more accuracy steps
 RANK_GAP = 1e-6  #: below this (smallest Cholesky pivot of J^T J / mean diagonal) J is rank deficient

@@ -6,7 +6,7 @@ import os
 from pathlib import Path
 from typing import Any, Sequence
 
-from ._task import Task
+from ..task._task import Task
 
 
 def pareto_plot(path: Path, task: Task, rows: Sequence[Any], front: dict[str, Any]) -> None:

@@ -26,8 +26,8 @@ import sys
 import time
 from pathlib import Path
 
-from ._errors import ConfiguratorError
-from ._recording import RECORDING_NAME
+from .._errors import ConfiguratorError
+from .._files import RECORDING_NAME
 
 #: Port of the viewer's gRPC server (Rerun's default) that ``solve --spawn`` streams to.
 VIEWER_PORT = 9876

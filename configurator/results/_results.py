@@ -18,11 +18,12 @@ import optuna
 
 from grammar import Grammar, expand_xacro, xacro_document
 
-from ._candidate import CandidateResult, build
-from ._design import Design
+from ..evaluation._candidate import CandidateResult, build
+from ..evaluation._design import Design
 from ._pareto import non_dominated
-from ._search import ATTR_DESIGN, ATTR_RESULT
-from ._task import Task
+from ..search._search import ATTR_DESIGN, ATTR_RESULT
+from ..task._task import Task
+from .._files import PARETO_NAME, PLOT_NAME, TRIALS_NAME
 
 
 @dataclass(frozen=True)
@@ -144,8 +145,8 @@ def write_outputs(run_dir: Path, task: Task, grammar: Grammar, study: optuna.Stu
     from ._plot import pareto_plot
 
     rows = records(study, task.within_rating)
-    write_atomic(run_dir / "trials.csv", trials_csv(rows))
+    write_atomic(run_dir / TRIALS_NAME, trials_csv(rows))
     front = pareto_json(run_dir, task, grammar, rows)
-    write_atomic(run_dir / "pareto.json", json.dumps(front, indent=1))
-    pareto_plot(run_dir / "pareto.png", task, rows, front)
+    write_atomic(run_dir / PARETO_NAME, json.dumps(front, indent=1))
+    pareto_plot(run_dir / PLOT_NAME, task, rows, front)
     return front

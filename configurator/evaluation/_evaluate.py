@@ -20,8 +20,8 @@ import numpy as np
 
 from grammar import SerialChain
 
-from ._ik import IKOptions, solve_ik
-from ._target import Target
+from ..kinematics._ik import IKOptions, solve_ik
+from ..task._target import Target
 
 #: How far from orthonormal a target rotation may be [-] (entries of R^T R - I).
 ROTATION_TOLERANCE = 1e-6

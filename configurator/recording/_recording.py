@@ -53,9 +53,9 @@ import rerun.blueprint as rrb
 
 from grammar import Derivation, Grammar, GrammarError
 
-from ._candidate import CandidateResult, build
-from ._design import Design
-from ._results import TrialRecord, record_of, records
+from ..evaluation._candidate import CandidateResult, build
+from ..evaluation._design import Design
+from ..results._results import TrialRecord, record_of, records
 from ._scene import (
     TARGET_COLOR,
     REGION_COLOR,
@@ -81,10 +81,10 @@ from ._scene import (
     plot_xy,
     TIMELINE,
 )
-from ._task import Task
+from ..task._task import Task
+from .._files import RECORDING_NAME
 
 APPLICATION_ID = "configurator"
-RECORDING_NAME = "candidates.rrd"
 
 WORLD = "world"
 TARGETS = "world/targets"
@@ -355,7 +355,7 @@ def recording_id(task: Task, study: optuna.Study) -> str:
 
 def _spawn_or_warn() -> str | None:
     """A live viewer's URL, or None (and a warning) when none can start: the file is written anyway."""
-    from ._errors import ConfiguratorError
+    from .._errors import ConfiguratorError
     from ._view import spawn_viewer
 
     try:

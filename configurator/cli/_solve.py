@@ -13,10 +13,10 @@ import optuna
 
 from grammar import Grammar, load_catalog
 
-from ._errors import TaskError
-from ._pareto import hypervolume, non_dominated
-from ._search import ATTR_RESULT, SearchSettings, run_search
-from ._task import Task, load_task, with_overrides
+from .._errors import TaskError
+from ..results._pareto import hypervolume, non_dominated
+from ..search._search import ATTR_RESULT, SearchSettings, run_search
+from ..task._task import Task, load_task, with_overrides
 
 
 class Progress:
@@ -78,7 +78,7 @@ def solve_command(args: argparse.Namespace) -> int:
     callbacks = [progress]
     live = None
     if getattr(args, "spawn", False):
-        from ._recording import live_recording
+        from ..recording._recording import live_recording
 
         live = live_recording(task, grammar)
         if live is not None:
@@ -89,11 +89,11 @@ def solve_command(args: argparse.Namespace) -> int:
         progress.close()
         if live is not None:
             live.close()
-    from ._results import write_outputs
+    from ..results._results import write_outputs
 
     front = write_outputs(run_dir, task, grammar, study)
     if not getattr(args, "no_recording", False):
-        from ._recording import record_run
+        from ..recording._recording import record_run
 
         # With --spawn the viewer already has every candidate, streamed live: write the file only.
         record_run(run_dir, task, grammar, study)

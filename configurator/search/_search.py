@@ -18,13 +18,14 @@ import optuna
 
 from grammar import Grammar, load_catalog
 
-from ._candidate import CandidateResult, evaluate_design
-from ._design import Design, DesignSpace
-from ._task import Task
+from ..evaluation._candidate import CandidateResult, evaluate_design
+from ..evaluation._design import Design
+from ._space import DesignSpace
+from ..task._task import Task
+from .._files import JOURNAL_NAME
 
 #: User attributes each trial carries (read back by results and recording).
 ATTR_DESIGN, ATTR_RESULT, ATTR_EVAL_SECONDS = "design", "result", "eval_seconds"
-JOURNAL_NAME = "study.journal"
 
 
 class CandidateFailed(Exception):

@@ -30,7 +30,7 @@ def _solve(args: argparse.Namespace) -> int:
 
 
 def _view(args: argparse.Namespace) -> int:
-    from ._view import view_command
+    from ..recording._view import view_command
 
     return view_command(args)
 
@@ -76,7 +76,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     run: Callable[[argparse.Namespace], int] = args.run
     from grammar import GrammarError
 
-    from ._errors import ConfiguratorError
+    from .._errors import ConfiguratorError
 
     try:
         return run(args)

@@ -1,0 +1,1 @@
+"""One candidate's evaluation: derive, check overlaps, IK and torque at every target."""

@@ -1,0 +1,1 @@
+"""The Rerun recording of every candidate and the viewer that opens it."""

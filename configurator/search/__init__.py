@@ -1,0 +1,1 @@
+"""The design space over the grammar and the multi-objective Optuna search."""
