@@ -63,7 +63,10 @@ from configurator.cli._catalog_summary import joint_kind, root_joint_kind  # noq
 from configurator.evaluation._design import Design  # noqa: E402
 from configurator.results._pareto import hypervolume, non_dominated  # noqa: E402
 from configurator.results._results import TrialRecord, records, write_outputs  # noqa: E402
-from configurator.search._search import JOURNAL_NAME, SearchSettings, create_study, make_sampler, open_storage, run_search  # noqa: E402
+from configurator._files import JOURNAL_NAME  # noqa: E402
+from configurator.search._search import make_sampler  # noqa: E402
+from configurator.search._storage import open_storage  # noqa: E402
+from configurator.search._workers import SearchSettings, create_study, run_search  # noqa: E402
 from configurator.task._task import Task, load_task, with_overrides  # noqa: E402
 from grammar import Grammar, load_catalog  # noqa: E402
 

@@ -30,7 +30,8 @@ import numpy as np
 
 from configurator.results._pareto import hypervolume, non_dominated
 from configurator.results._results import records
-from configurator.search._search import ATTR_EVAL_SECONDS, SearchSettings, run_search
+from configurator.search._search import ATTR_EVAL_SECONDS
+from configurator.search._workers import SearchSettings, run_search
 from configurator.task._task import load_task, with_overrides
 from grammar import Grammar, load_catalog
 

@@ -20,8 +20,8 @@ _LAZY = {
     "IKOptions": ".kinematics._ik",
     "IKSolution": ".kinematics._ik",
     "solve_ik": ".kinematics._ik",
-    "SearchSettings": ".search._search",
-    "run_search": ".search._search",
+    "SearchSettings": ".search._workers",
+    "run_search": ".search._workers",
 }
 
 __all__ = [

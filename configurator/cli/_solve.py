@@ -15,7 +15,8 @@ from grammar import Grammar, load_catalog
 
 from .._errors import TaskError
 from ..results._pareto import hypervolume, non_dominated
-from ..search._search import ATTR_RESULT, SearchSettings, run_search
+from ..search._search import ATTR_RESULT
+from ..search._workers import SearchSettings, run_search
 from ..task._task import Task, load_task, with_overrides
 
 

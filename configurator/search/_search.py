@@ -7,38 +7,27 @@ and never reach the IK. A design already evaluated in this study is not evaluate
 
 from __future__ import annotations
 
-import multiprocessing
 import time
 import warnings
-from dataclasses import dataclass
-from pathlib import Path
-from typing import Callable
 
 import optuna
 
-from grammar import Grammar, load_catalog
+from grammar import Grammar
 
 from ..evaluation._candidate import CandidateResult, evaluate_design
 from ..evaluation._design import Design
 from ._space import DesignSpace
 from ..task._task import Task
-from .._files import JOURNAL_NAME
 
 #: User attributes each trial carries (read back by results and recording).
 ATTR_DESIGN, ATTR_RESULT, ATTR_EVAL_SECONDS = "design", "result", "eval_seconds"
 
 
 class CandidateFailed(Exception):
-    """One candidate could not be evaluated; its trial fails, the study goes on."""
+    """One candidate could not be evaluated; its trial fails, the study goes on.
 
-
-@dataclass(frozen=True)
-class SearchSettings:
-    """How to run: where the study lives, how many processes, which sampler."""
-
-    storage: str | None = None  # an Optuna RDB URL; None: a journal file in the run folder
-    workers: int = 1
-    sampler: str = "tpe"  # "tpe" (the project's), "tpe-default", "random", "nsga2"
+    The only exception that fails a trial alone: any other stops the run (search/_workers.py).
+    """
 
 
 def make_sampler(kind: str, seed: int) -> optuna.samplers.BaseSampler:
@@ -54,14 +43,6 @@ def make_sampler(kind: str, seed: int) -> optuna.samplers.BaseSampler:
         if kind == "nsga2":
             return optuna.samplers.NSGAIISampler(seed=seed)
     raise ValueError(f"sampler must be one of tpe, tpe-default, random, nsga2; got {kind!r}")
-
-
-def open_storage(run_dir: Path, url: str | None) -> optuna.storages.BaseStorage:
-    if url:
-        return optuna.storages.RDBStorage(url)
-    from optuna.storages.journal import JournalFileBackend
-
-    return optuna.storages.JournalStorage(JournalFileBackend(str(run_dir / JOURNAL_NAME)))
 
 
 class Objective:
@@ -101,65 +82,3 @@ def known_results(study: optuna.Study) -> dict[str, CandidateResult]:
         if ATTR_DESIGN in t.user_attrs and ATTR_RESULT in t.user_attrs:
             out[Design.from_json(t.user_attrs[ATTR_DESIGN]).key()] = CandidateResult.from_json(t.user_attrs[ATTR_RESULT])
     return out
-
-
-def create_study(task: Task, storage: optuna.storages.BaseStorage, sampler: optuna.samplers.BaseSampler) -> optuna.Study:
-    return optuna.create_study(
-        study_name=task.name,
-        storage=storage,
-        directions=["minimize", "minimize"],
-        sampler=sampler,
-        load_if_exists=True,
-    )
-
-
-def _optimize(
-    task: Task,
-    storage: optuna.storages.BaseStorage,
-    settings: SearchSettings,
-    seed: int,
-    trials: int,
-    callbacks: list[Callable[[optuna.Study, optuna.trial.FrozenTrial], None]] | None = None,
-) -> optuna.Study:
-    """Run ``trials`` trials of the task's study in this process, with its own seed."""
-    study = create_study(task, storage, make_sampler(settings.sampler, seed))
-    objective = Objective(task, Grammar(load_catalog(task.catalog_path)), known_results(study))
-    study.optimize(objective, n_trials=trials, catch=(Exception,), callbacks=callbacks)
-    return study
-
-
-def _worker(task: Task, run_dir: Path, settings: SearchSettings, seed: int, trials: int) -> None:
-    optuna.logging.set_verbosity(optuna.logging.ERROR)
-    _optimize(task, open_storage(run_dir, settings.storage), settings, seed, trials)
-
-
-def run_search(
-    task: Task,
-    run_dir: Path,
-    settings: SearchSettings = SearchSettings(),
-    callbacks: list[Callable[[optuna.Study, optuna.trial.FrozenTrial], None]] | None = None,
-) -> optuna.Study:
-    """Add ``task.trials`` trials to the run folder's study and return the study.
-
-    Every run adds its budget: running the same task again resumes the study and the trials add
-    up. The seed of a run is the task seed plus the number of trials already in the study, so a
-    fresh run and a resumed one are both reproducible; worker ``k`` adds ``k`` more.
-    """
-    optuna.logging.set_verbosity(optuna.logging.ERROR)
-    storage = open_storage(run_dir, settings.storage)
-    probe = create_study(task, storage, make_sampler(settings.sampler, task.seed))
-    seed = task.seed + len(probe.get_trials(deepcopy=False))
-    workers = max(1, settings.workers)
-    shares = [task.trials // workers + (k < task.trials % workers) for k in range(workers)]
-    context = multiprocessing.get_context("spawn")
-    helpers = [
-        context.Process(target=_worker, args=(task, run_dir, settings, seed + k, shares[k]))
-        for k in range(1, workers)
-    ]
-    for p in helpers:
-        p.start()
-    try:
-        return _optimize(task, storage, settings, seed, shares[0], callbacks)
-    finally:
-        for p in helpers:
-            p.join()

@@ -280,7 +280,7 @@ def test_spawn_streams_every_trial_live(tmp_path: Path) -> None:
     import time
 
     from configurator.recording._recording import LiveRecording
-    from configurator.search._search import SearchSettings, run_search
+    from configurator.search._workers import SearchSettings, run_search
     from configurator.task._task import load_task, with_overrides
     from configurator.recording._view import rerun_executable, viewer_env
     from grammar import Grammar, load_catalog

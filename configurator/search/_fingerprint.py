@@ -1,0 +1,113 @@
+"""The run fingerprint: a hash of everything that changes a trial's result, kept in the study.
+
+A resumed run must search the same problem, or its cached results and Optuna's distributions
+are wrong. The fingerprint covers the normalised task (every field but those listed in
+:data:`NOT_RESULTS`, so a field added to :class:`Task` later is covered without a change here),
+the catalog's content and the versions of the search space and the evaluation. The budget,
+seed, sampler, workers and storage are not in it: changing them resumes.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from grammar import load_toml
+
+from .._errors import ConfiguratorError
+from ..task._task import Task
+
+#: Bump when the search space's parameter names or distributions change (search/_space.py).
+SPACE_VERSION = 1
+#: Bump when a candidate's evaluation changes its numbers (evaluation/, kinematics/).
+EVALUATION_VERSION = 1
+#: Task fields that do not change a trial's result (how long and with which randomness to search).
+NOT_RESULTS = frozenset({"name", "path", "catalog_path", "trials", "seed", "sampler"})
+#: Study system attribute holding the fingerprint.
+ATTR_FINGERPRINT = "configurator:fingerprint"
+#: What the task file calls a Task field, for messages.
+_FILE_NAMES = {"base_ranges": "[base]", "joints": "[search] joints", "within_rating": "[search] within_rating",
+               "payload": "[payload]", "targets": "[[targets]]"}
+
+
+class FingerprintMismatch(ConfiguratorError):
+    """The study in the run folder was made for another task, catalog or program version."""
+
+
+def normalised(value: Any) -> Any:
+    """A JSON-able canonical form: dataclasses as dicts, arrays as lists, floats to 12 digits."""
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return {f.name: normalised(getattr(value, f.name)) for f in dataclasses.fields(value)}
+    if isinstance(value, np.ndarray):
+        return normalised(value.tolist())
+    if isinstance(value, dict):
+        return {str(k): normalised(v) for k, v in sorted(value.items(), key=lambda kv: str(kv[0]))}
+    if isinstance(value, (list, tuple)):
+        return [normalised(v) for v in value]
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if isinstance(value, (int, np.integer)):
+        return int(value)
+    if isinstance(value, (float, np.floating)):
+        x = float(value)
+        return repr(x) if not math.isfinite(x) else float(f"{x:.12g}") + 0.0  # + 0.0 folds -0.0 into 0.0
+    if isinstance(value, Path):
+        return str(value)
+    return value
+
+
+def _digest(value: Any) -> str:
+    text = json.dumps(normalised(value), sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def catalog_content(path: Path) -> dict[str, Any]:
+    """The catalog file as parsed TOML, without its free-text description."""
+    data = load_toml(path)
+    header = dict(data.get("catalog", {}))
+    header.pop("description", None)
+    return {**data, "catalog": header}
+
+
+def run_fingerprint(task: Task) -> dict[str, Any]:
+    """The fingerprint of a task's run: a digest per task field, the catalog's, and the versions."""
+    fields = {f.name: _digest(getattr(task, f.name)) for f in dataclasses.fields(task) if f.name not in NOT_RESULTS}
+    return {"task": fields, "catalog": _digest(catalog_content(task.catalog_path)),
+            "space": SPACE_VERSION, "evaluation": EVALUATION_VERSION}
+
+
+def changes(recorded: dict[str, Any], current: dict[str, Any]) -> list[str]:
+    """What differs between a study's fingerprint and the current run's, in the task file's words."""
+    out = []
+    old_task, new_task = recorded.get("task", {}), current["task"]
+    for name in sorted(set(old_task) | set(new_task)):
+        if old_task.get(name) != new_task.get(name):
+            out.append(_FILE_NAMES.get(name, name))
+    if recorded.get("catalog") != current["catalog"]:
+        out.append("the catalog's content")
+    if recorded.get("space") != current["space"]:
+        out.append(f"the search space version ({recorded.get('space')} -> {current['space']})")
+    if recorded.get("evaluation") != current["evaluation"]:
+        out.append(f"the evaluation version ({recorded.get('evaluation')} -> {current['evaluation']})")
+    return out
+
+
+def check_fingerprint(recorded: dict[str, Any] | None, current: dict[str, Any], where: str) -> None:
+    """Refuse to resume a study made for another problem. ``recorded`` None is a study with trials
+    from before fingerprints: refused too, nothing says its results match this problem."""
+    if recorded is None:
+        what = "it has no fingerprint (made by an older version), so nothing says it matches this task"
+    else:
+        changed = changes(recorded, current)
+        if not changed:
+            return
+        what = f"{', '.join(changed)} changed"
+    raise FingerprintMismatch(
+        f"{where}: the study there was made for another problem ({what}); start a new run with "
+        "another --out, or pass --new to move the old study aside")

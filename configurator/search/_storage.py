@@ -1,0 +1,259 @@
+"""Where a study lives: a journal file in the run folder, or a database given by URL.
+
+Everything here is about surviving: a journal lock that a killed process cannot leave behind
+(``flock`` is released by the kernel with the process), a journal whose last line was cut
+(dropped with a warning), a PostgreSQL schema created by two hosts at once (under an advisory
+lock), connection problems as one line, and RUNNING trials whose process is gone.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import datetime
+import fcntl
+import json
+import os
+import socket
+import threading
+import warnings
+import weakref
+from pathlib import Path
+from typing import Callable, ContextManager, Iterator
+
+import optuna
+from optuna.storages.journal._file import BaseJournalFileLock  # the documented base of lock_obj, not re-exported
+
+from .._errors import ConfiguratorError
+from .._files import JOURNAL_NAME
+
+#: RDB heartbeats [s]: a trial on another host whose process stops beating for GRACE_S is failed.
+HEARTBEAT_S, GRACE_S = 10, 30
+#: A RUNNING trial with no owner recorded after this long [s] was killed between its creation and
+#: the owner's record (a window of one storage write).
+OWNERLESS_S = 60.0
+#: Trial system attribute holding [host, pid] of the process that runs the trial.
+ATTR_OWNER = "configurator:owner"
+#: Key of the PostgreSQL advisory lock the configurator takes (any fixed 64-bit number).
+_PG_LOCK_KEY = 0x636F6E666967
+
+
+class StorageError(ConfiguratorError):
+    """The study's storage cannot be opened: the message is one line naming the storage."""
+
+
+class FlockJournalLock(BaseJournalFileLock):
+    """The journal's write lock as ``flock`` on a side file: never stale, a dead process holds nothing.
+
+    Re-entrant within a process, so a read-modify-write of a study attribute can hold it around
+    the storage's own appends.
+    """
+
+    def __init__(self, path: str) -> None:
+        self.path = path
+        self._thread_lock = threading.RLock()
+        self._depth = 0
+        self._fd: int | None = None
+
+    def acquire(self) -> bool:
+        self._thread_lock.acquire()
+        if self._depth == 0:
+            self._fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+            fcntl.flock(self._fd, fcntl.LOCK_EX)
+        self._depth += 1
+        return True
+
+    def release(self) -> None:
+        self._depth -= 1
+        if self._depth == 0 and self._fd is not None:
+            os.close(self._fd)  # closing the descriptor releases the flock
+            self._fd = None
+        self._thread_lock.release()
+
+
+# The lock of each open storage, for study_lock(); weak so a closed storage is forgotten.
+_LOCKS: "weakref.WeakKeyDictionary[optuna.storages.BaseStorage, Callable[[], ContextManager[None]]]" = (
+    weakref.WeakKeyDictionary())
+
+
+def open_storage(run_dir: Path, url: str | None) -> optuna.storages.BaseStorage:
+    """The run's storage: ``url`` (an Optuna RDB URL) or the journal file in ``run_dir``.
+
+    Raises :class:`StorageError` (one line) when the database cannot be reached or used.
+    """
+    if url:
+        return _open_rdb(url)
+    return _open_journal(run_dir / JOURNAL_NAME)
+
+
+def study_lock(storage: optuna.storages.BaseStorage) -> ContextManager[None]:
+    """Exclusive access to the study across processes and hosts, for read-modify-write of its attributes."""
+    make = _LOCKS.get(storage)
+    return make() if make is not None else contextlib.nullcontext()
+
+
+def _open_journal(path: Path) -> optuna.storages.BaseStorage:
+    from optuna.storages.journal import JournalFileBackend
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    _clear_symlink_lock(path)
+    lock = FlockJournalLock(f"{path}.flock")
+    with _hold(lock):
+        repair_journal(path)
+    storage = optuna.storages.JournalStorage(JournalFileBackend(str(path), lock_obj=lock))
+    _LOCKS[storage] = lambda: _hold(lock)
+    return storage
+
+
+def _clear_symlink_lock(path: Path) -> None:
+    """Remove the lock Optuna's default journal lock leaves when its process is killed.
+
+    Every configurator process uses the flock instead, so this symlink is never anyone's live lock.
+    """
+    stale = Path(f"{path}.lock")
+    if stale.is_symlink():
+        stale.unlink(missing_ok=True)
+
+
+@contextlib.contextmanager
+def _hold(lock: BaseJournalFileLock) -> Iterator[None]:
+    lock.acquire()
+    try:
+        yield
+    finally:
+        lock.release()
+
+
+def repair_journal(path: Path) -> bool:
+    """Drop a cut last line (power loss, full disk) with a warning; True when one was dropped.
+
+    Call with the journal lock held: a writer's line is complete whenever the lock is free.
+    """
+    if not path.exists():
+        return False
+    with open(path, "rb+") as f:
+        size = f.seek(0, os.SEEK_END)
+        if size == 0:
+            return False
+        tail_start = max(0, size - (1 << 20))  # a journal line is far shorter than 1 MiB
+        f.seek(tail_start)
+        tail = f.read()
+        body = tail[:-1] if tail.endswith(b"\n") else tail
+        cut = body.rfind(b"\n") + 1  # start of the last line within tail
+        last = tail[cut:]
+        if last.endswith(b"\n"):
+            try:
+                json.loads(last)
+                return False
+            except ValueError:
+                pass
+        f.truncate(tail_start + cut)
+    warnings.warn(f"{path}: dropped its last line, which was cut ({len(last)} bytes; a write was interrupted)",
+                  RuntimeWarning, stacklevel=2)
+    return True
+
+
+def describe_url(url: str) -> str:
+    """The URL without its password, for messages."""
+    try:
+        from sqlalchemy.engine import make_url
+
+        return make_url(url).render_as_string(hide_password=True)
+    except Exception:  # an unparsable URL is reported by the caller; show it as given
+        return url
+
+
+def _open_rdb(url: str) -> optuna.storages.BaseStorage:
+    shown = describe_url(url)
+    try:
+        import sqlalchemy
+        from sqlalchemy import exc as sa_exc
+    except ModuleNotFoundError:
+        raise StorageError(f"--storage {shown}: needs SQLAlchemy; install with pip install -e '.[postgres]'") from None
+    try:
+        engine = sqlalchemy.create_engine(url, poolclass=sqlalchemy.pool.NullPool)
+    except ModuleNotFoundError as exc:
+        raise StorageError(f"--storage {shown}: the database driver {exc.name!r} is not installed; "
+                           "for postgresql:// install psycopg 3 with pip install -e '.[postgres]'") from None
+    except sa_exc.SQLAlchemyError as exc:
+        raise StorageError(f"--storage {shown}: not a database URL this SQLAlchemy knows ({_one_line(exc)}); "
+                           "use e.g. postgresql://user@host/db or sqlite:///study.db") from None
+    postgres = engine.dialect.name == "postgresql"
+
+    @contextlib.contextmanager
+    def lock() -> Iterator[None]:
+        if not postgres:
+            yield
+            return
+        with engine.connect() as conn:
+            conn.execute(sqlalchemy.text("SELECT pg_advisory_lock(:k)"), {"k": _PG_LOCK_KEY})
+            try:
+                yield
+            finally:
+                conn.execute(sqlalchemy.text("SELECT pg_advisory_unlock(:k)"), {"k": _PG_LOCK_KEY})
+
+    try:
+        # Two hosts starting on an empty database would race creating the tables: hold the lock.
+        with lock(), warnings.catch_warnings():
+            warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)  # heartbeats: stable since 2.x
+            storage = optuna.storages.RDBStorage(url, heartbeat_interval=HEARTBEAT_S, grace_period=GRACE_S)
+    except (sa_exc.SQLAlchemyError, optuna.exceptions.StorageInternalError, RuntimeError) as exc:
+        raise StorageError(f"--storage {shown}: {_one_line(exc)}") from None
+    finally:
+        engine.dispose()
+    _LOCKS[storage] = lock
+    return storage
+
+
+def _one_line(exc: BaseException) -> str:
+    """A database error as one line: the driver's own message, without SQLAlchemy's background link."""
+    cause = getattr(exc, "orig", None) or exc.__cause__ or exc
+    text = str(cause).split("\n(Background on this error")[0]
+    parts = [p.strip() for p in text.splitlines() if p.strip() and not p.strip().startswith("[SQL")]
+    return "; ".join(parts) or type(exc).__name__
+
+
+def mark_owner(trial: optuna.Trial) -> None:
+    """Record which host and process runs ``trial``, so a resume can tell a dead trial from a live one."""
+    trial.storage.set_trial_system_attr(trial._trial_id, ATTR_OWNER, [socket.gethostname(), os.getpid()])
+
+
+def fail_stale_trials(study: optuna.Study) -> list[int]:
+    """Mark FAIL the RUNNING trials whose process is gone; returns their numbers.
+
+    A trial is stale when it was started on this host by a process that no longer exists (or by
+    a process with this process's id: ids are reused, and this process runs no trial yet), or
+    when it has no owner after :data:`OWNERLESS_S`. Trials of other hosts are left to the RDB
+    heartbeats. Call before this process starts trials.
+    """
+    host, now = socket.gethostname(), datetime.datetime.now()
+    failed = []
+    for t in study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.RUNNING,)):
+        owner = t.system_attrs.get(ATTR_OWNER)
+        if owner is None:
+            started = t.datetime_start or now
+            stale = (now - started).total_seconds() > OWNERLESS_S
+        else:
+            stale = owner[0] == host and (owner[1] == os.getpid() or not pid_alive(int(owner[1])))
+        if stale:
+            try:
+                study._storage.set_trial_state_values(t._trial_id, optuna.trial.TrialState.FAIL)
+            except RuntimeError:  # finished meanwhile: it was not stale after all
+                continue
+            failed.append(t.number)
+    return failed
+
+
+def pid_alive(pid: int) -> bool:
+    """Whether a process with this id exists and is not a zombie (killed, waiting to be reaped)."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return True
+    return stat.rsplit(")", 1)[-1].split()[0] != "Z"
+

@@ -1,0 +1,225 @@
+"""Running a study's trials in one or several processes, on one host or several.
+
+- Opening a study: created or loaded under the study lock, its fingerprint checked (or recorded),
+  and a number drawn for every process from a counter in the study's system attributes, so no
+  two processes ever share a seed, whatever host they run on.
+- Only :class:`CandidateFailed` fails a trial and goes on; any other exception stops the run.
+- Worker processes die with the main process (``PR_SET_PDEATHSIG`` and a parent watch), stop
+  after their current trial when the run is asked to stop, and report every finished trial to
+  the main process (for the progress bar) and their failure (for the exit status).
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import queue
+import signal
+import sys
+import threading
+import time
+import traceback
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+import optuna
+
+from .._errors import ConfiguratorError
+from ..task._task import Task
+from ._fingerprint import ATTR_FINGERPRINT, check_fingerprint, run_fingerprint
+from ._storage import fail_stale_trials, mark_owner, open_storage, study_lock
+
+#: Seeds the samplers take: numpy's RandomState accepts 0 .. 2**32 - 1.
+SEED_LIMIT = 2**32
+#: Study system attribute: how many processes have ever run trials of this study.
+ATTR_PROCESSES = "configurator:processes"
+
+Callback = Callable[[optuna.Study, optuna.trial.FrozenTrial], None]
+StopFlag = Callable[[], bool]
+
+
+class RunFailed(ConfiguratorError):
+    """The search stopped on an error that is not one candidate's own failure (one line)."""
+
+
+@dataclass(frozen=True)
+class SearchSettings:
+    """How to run: where the study lives, how many processes, which sampler."""
+
+    storage: str | None = None  # an Optuna RDB URL; None: a journal file in the run folder
+    workers: int = 1
+    sampler: str = "tpe"  # "tpe" (the project's), "tpe-default", "random", "nsga2"
+
+
+def process_seed(task_seed: int, number: int) -> int:
+    """The sampler seed of the study's process ``number``: the task seed for the first, then a
+    hash of both, always within the samplers' range (resumed runs never overflow it)."""
+    if number == 0:
+        return task_seed % SEED_LIMIT
+    return int(np.random.SeedSequence([task_seed, number]).generate_state(1)[0])
+
+
+def create_study(task: Task, storage: optuna.storages.BaseStorage,
+                 sampler: optuna.samplers.BaseSampler | None = None) -> optuna.Study:
+    """The task's study in ``storage``, created when missing."""
+    return optuna.create_study(study_name=task.name, storage=storage, directions=["minimize", "minimize"],
+                               sampler=sampler, load_if_exists=True)
+
+
+def open_study(task: Task, storage: optuna.storages.BaseStorage, processes: int, where: str) -> list[int]:
+    """Create or load the task's study, check its fingerprint, draw ``processes`` process numbers.
+
+    Raises :class:`FingerprintMismatch` when the study was made for another problem.
+    """
+    current = run_fingerprint(task)
+    with study_lock(storage):
+        study = create_study(task, storage)
+        attrs = storage.get_study_system_attrs(study._study_id)
+        recorded = attrs.get(ATTR_FINGERPRINT)
+        if recorded is None and not study.get_trials(deepcopy=False):
+            storage.set_study_system_attr(study._study_id, ATTR_FINGERPRINT, current)
+        else:
+            check_fingerprint(recorded, current, where)
+        first = int(attrs.get(ATTR_PROCESSES, 0))
+        storage.set_study_system_attr(study._study_id, ATTR_PROCESSES, first + processes)
+    fail_stale_trials(study)
+    return list(range(first, first + processes))
+
+
+def _owned(objective: Callable[[optuna.Trial], tuple[float, float]]) -> Callable[[optuna.Trial], tuple[float, float]]:
+    def run(trial: optuna.Trial) -> tuple[float, float]:
+        mark_owner(trial)
+        return objective(trial)
+
+    return run
+
+
+def optimize(task: Task, storage: optuna.storages.BaseStorage, sampler: str, seed: int, trials: int,
+             callbacks: list[Callback]) -> optuna.Study:
+    """Run ``trials`` trials of the task's study in this process with sampler seed ``seed``."""
+    from grammar import Grammar, load_catalog
+
+    from ._search import CandidateFailed, Objective, known_results, make_sampler
+
+    study = create_study(task, storage, make_sampler(sampler, seed))
+    objective = Objective(task, Grammar(load_catalog(task.catalog_path)), known_results(study))
+    study.optimize(_owned(objective), n_trials=trials, catch=(CandidateFailed,), callbacks=callbacks)
+    return study
+
+
+def _die_with_parent(parent: int) -> None:
+    """Ask the kernel for SIGTERM when the parent dies; check it did not die already."""
+    if sys.platform.startswith("linux"):
+        import ctypes
+
+        PR_SET_PDEATHSIG = 1
+        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+    if os.getppid() != parent:
+        os._exit(1)
+
+
+def _worker(task: Task, run_dir: Path, settings: SearchSettings, seed: int, trials: int, parent: int,
+            stop: "multiprocessing.synchronize.Event", events: "multiprocessing.Queue") -> None:
+    # Ctrl-C reaches the whole process group: the main process decides, workers only stop.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    _die_with_parent(parent)
+    optuna.logging.set_verbosity(optuna.logging.ERROR)
+
+    def report(study: optuna.Study, trial: optuna.trial.FrozenTrial) -> None:
+        events.put(("trial", trial._trial_id))
+        if stop.is_set() or os.getppid() != parent:
+            study.stop()
+
+    try:
+        optimize(task, open_storage(run_dir, settings.storage), settings.sampler, seed, trials, [report])
+    except BaseException as exc:  # noqa: BLE001 - every failure goes to the main process, then exit 1
+        events.put(("error", f"{type(exc).__name__}: {exc}".splitlines()[0], traceback.format_exc()))
+        events.close()
+        events.join_thread()
+        os._exit(1)
+    events.close()
+    events.join_thread()
+
+
+def run_search(task: Task, run_dir: Path, settings: SearchSettings = SearchSettings(),
+               callbacks: list[Callback] | None = None, stop: StopFlag | None = None) -> optuna.Study:
+    """Add ``task.trials`` trials to the study (shared among ``settings.workers`` processes).
+
+    ``stop()`` is polled; once true every process ends after its current trial. Raises
+    :class:`RunFailed` when a worker process failed, and any exception that is not a candidate's
+    own failure (the trials finished before it stay in the study).
+    """
+    optuna.logging.set_verbosity(optuna.logging.ERROR)
+    callbacks = list(callbacks or [])
+    storage = open_storage(run_dir, settings.storage)
+    workers = max(1, min(settings.workers, task.trials))
+    numbers = open_study(task, storage, workers, str(run_dir) if settings.storage is None else "--storage")
+    shares = [task.trials // workers + (k < task.trials % workers) for k in range(workers)]
+    context = multiprocessing.get_context("spawn")
+    stop_all = context.Event()
+    events = context.Queue()
+    helpers = [context.Process(target=_worker, daemon=True,
+                               args=(task, run_dir, settings, process_seed(task.seed, numbers[k]), shares[k],
+                                     os.getpid(), stop_all, events))
+               for k in range(1, workers)]
+    for p in helpers:
+        p.start()
+    watching = threading.Event()
+    errors: list[tuple[str, str]] = []
+
+    def forward(study: optuna.Study) -> None:
+        """Hand the workers' finished trials to the callbacks, from the main thread."""
+        while True:
+            try:
+                kind, *rest = events.get_nowait()
+            except queue.Empty:
+                return
+            if kind == "trial":
+                trial = storage.get_trial(rest[0])
+                for cb in callbacks:
+                    cb(study, trial)
+            else:
+                errors.append((rest[0], rest[1]))
+                stop_all.set()
+
+    def watch_stop() -> None:
+        while not watching.is_set():
+            if stop is not None and stop():
+                stop_all.set()
+            if stop_all.is_set():
+                return
+            time.sleep(0.05)
+
+    def main_callback(study: optuna.Study, trial: optuna.trial.FrozenTrial) -> None:
+        for cb in callbacks:
+            cb(study, trial)
+        forward(study)
+        if stop_all.is_set():
+            study.stop()
+
+    watcher = threading.Thread(target=watch_stop, daemon=True)
+    watcher.start()
+    study = create_study(task, storage)
+    try:
+        if not stop_all.is_set():
+            study = optimize(task, storage, settings.sampler, process_seed(task.seed, numbers[0]), shares[0],
+                             [main_callback])
+    except BaseException:
+        stop_all.set()
+        raise
+    finally:
+        while any(p.is_alive() for p in helpers):
+            forward(study)
+            for p in helpers:
+                p.join(timeout=0.05)
+        watching.set()
+        forward(study)
+    for p in helpers:
+        if p.exitcode != 0 and not errors:
+            errors.append((f"exited with status {p.exitcode}", ""))
+    if errors:
+        raise RunFailed(f"a worker process failed: {errors[0][0]}")
+    return study
