@@ -129,12 +129,15 @@ def _boxes(t: Table) -> tuple[Box, ...]:
         b = Table(item, t.path, f"{t.entry}.boxes[{index}]", t.error)
         b.allow_only(("size", "xyz", "size_per_length", "xyz_per_length"))
         size = b.vector("size")
-        if min(size) < 0.0:
-            raise b.fail("size", f"edge lengths must be >= 0, got {list(size)}")
-        boxes.append(
-            Box(size, b.vector("xyz", (0.0, 0.0, 0.0)), b.vector("size_per_length", (0.0, 0.0, 0.0)),
-                b.vector("xyz_per_length", (0.0, 0.0, 0.0)))
-        )
+        growth = b.vector("size_per_length", (0.0, 0.0, 0.0))
+        if min(size) < 0.0 or min(growth) < 0.0:
+            raise b.fail("size", f"edge lengths must be >= 0, got size {list(size)}, size_per_length {list(growth)}")
+        # A box with no volume weighs nothing and collides with nothing: surely a typo.
+        flat = [axis for axis, (edge, grows) in zip("xyz", zip(size, growth)) if edge <= 0.0 and grows <= 0.0]
+        if flat:
+            raise b.fail("size", f"every edge must be > 0 m or grow with size_per_length; edge {', '.join(flat)} "
+                                 f"is 0 in size {list(size)}")
+        boxes.append(Box(size, b.vector("xyz", (0.0, 0.0, 0.0)), growth, b.vector("xyz_per_length", (0.0, 0.0, 0.0))))
     return tuple(boxes)
 
 

@@ -19,6 +19,14 @@ from ._target import Target
 
 #: Samplers a task may choose: the project's TPE, or Optuna's NSGA-II and random search.
 SAMPLERS = ("tpe", "nsga2", "random")
+#: Largest trial budget of one run: TPE's cost per trial grows with the trials (177 ms at 1000
+#: here), and every trial is a few kB of study.
+MAX_TRIALS = 100_000
+#: Most targets a task may have: each costs about 1 ms of IK and 20 kB a trial (120,000 took
+#: 105 s and 2.6 GB for one trial).
+MAX_TARGETS = 1000
+#: Seeds the samplers take (numpy's RandomState): 0 .. 2**32 - 1.
+MAX_SEED = 2**32 - 1
 
 
 @dataclass(frozen=True, eq=False)
@@ -77,7 +85,11 @@ def load_task(path: str | Path) -> Task:
         raise search.fail("joints", f"must be a non-empty list of joint counts, e.g. [2, 3], got {joints!r}")
     joint_counts = tuple(sorted({search.check_integer("joints", n, low=1) for n in joints}))
     trials = search.integer("trials", low=1)
+    if trials > MAX_TRIALS:
+        raise search.fail("trials", f"must be <= {MAX_TRIALS} (the limit of one run; resume to add more), got {trials}")
     seed = search.integer("seed", default=0, low=0)
+    if seed > MAX_SEED:
+        raise search.fail("seed", f"must be <= {MAX_SEED} (2**32 - 1, the samplers' range), got {seed}")
     within_rating = search.data.get("within_rating", False)
     if not isinstance(within_rating, bool):
         raise search.fail("within_rating", f"must be true or false, got {within_rating!r}")
@@ -92,6 +104,9 @@ def load_task(path: str | Path) -> Task:
     targets = tuple(_target(t) for t in root.tables("targets", id_key="name"))
     if not targets:
         raise root.fail("targets", "at least one [[targets]] entry with a position is required")
+    if len(targets) > MAX_TARGETS:
+        raise root.fail("targets", f"at most {MAX_TARGETS} [[targets]] entries (each is IK work in every trial), "
+                                   f"got {len(targets)}")
     return Task(name, path, catalog_path, base_ranges, joint_counts, trials, seed, payload, within_rating, targets,
                 sampler)
 
@@ -125,12 +140,12 @@ def with_overrides(
 
     where = "command line"
     if trials is not None:
-        if trials < 1:
-            raise TaskError(where, "", "--trials", f"must be >= 1, got {trials}")
+        if not 1 <= trials <= MAX_TRIALS:
+            raise TaskError(where, "", "--trials", f"must be 1 .. {MAX_TRIALS} (the limit of one run), got {trials}")
         task = replace(task, trials=trials)
     if seed is not None:
-        if seed < 0:
-            raise TaskError(where, "", "--seed", f"must be >= 0, got {seed}")
+        if not 0 <= seed <= MAX_SEED:
+            raise TaskError(where, "", "--seed", f"must be 0 .. {MAX_SEED} (the samplers' range), got {seed}")
         task = replace(task, seed=seed)
     if sampler is not None:
         if sampler not in SAMPLERS:
