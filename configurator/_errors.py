@@ -17,3 +17,8 @@ class TaskError(ConfiguratorError):
         self.path, self.entry, self.key = str(path), entry, key
         where = ": ".join(p for p in (str(path), entry, key) if p)
         super().__init__(f"{where}: {message}")
+
+
+class RunFailed(ConfiguratorError):
+    """The search stopped on an error that is not one candidate's own failure (a worker process
+    died, a bug, the storage went away): one line, exit status 1; finished trials are kept."""

@@ -76,10 +76,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     run: Callable[[argparse.Namespace], int] = args.run
     from grammar import GrammarError
 
-    from .._errors import ConfiguratorError
+    from .._errors import ConfiguratorError, RunFailed
 
     try:
         return run(args)
+    except RunFailed as exc:
+        print(f"configurator: {exc}", file=sys.stderr)
+        return 1
     except (GrammarError, ConfiguratorError) as exc:
         print(f"configurator: {exc}", file=sys.stderr)
         return EXIT_USAGE

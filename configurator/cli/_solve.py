@@ -74,7 +74,7 @@ def prepare(args: argparse.Namespace) -> tuple[Task, Grammar, Path, SearchSettin
 
 def solve_command(args: argparse.Namespace) -> int:
     task, grammar, run_dir, settings = prepare(args)
-    run_dir.mkdir(parents=True, exist_ok=True)
+    # The run folder appears once the storage opened (a database error leaves nothing behind).
     progress = Progress(task.trials, args.quiet)
     callbacks = [progress]
     live = None

@@ -145,6 +145,7 @@ def write_outputs(run_dir: Path, task: Task, grammar: Grammar, study: optuna.Stu
     from ._plot import pareto_plot
 
     rows = records(study, task.within_rating)
+    run_dir.mkdir(parents=True, exist_ok=True)
     write_atomic(run_dir / TRIALS_NAME, trials_csv(rows))
     front = pareto_json(run_dir, task, grammar, rows)
     write_atomic(run_dir / PARETO_NAME, json.dumps(front, indent=1))

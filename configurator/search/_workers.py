@@ -26,7 +26,7 @@ from typing import Callable
 import numpy as np
 import optuna
 
-from .._errors import ConfiguratorError
+from .._errors import RunFailed
 from ..task._task import Task
 from ._fingerprint import ATTR_FINGERPRINT, check_fingerprint, run_fingerprint
 from ._storage import fail_stale_trials, mark_owner, open_storage, study_lock
@@ -38,10 +38,6 @@ ATTR_PROCESSES = "configurator:processes"
 
 Callback = Callable[[optuna.Study, optuna.trial.FrozenTrial], None]
 StopFlag = Callable[[], bool]
-
-
-class RunFailed(ConfiguratorError):
-    """The search stopped on an error that is not one candidate's own failure (one line)."""
 
 
 @dataclass(frozen=True)
@@ -64,6 +60,10 @@ def process_seed(task_seed: int, number: int) -> int:
 def create_study(task: Task, storage: optuna.storages.BaseStorage,
                  sampler: optuna.samplers.BaseSampler | None = None) -> optuna.Study:
     """The task's study in ``storage``, created when missing."""
+    try:  # load first: a create of an existing study still writes a record to a journal
+        return optuna.load_study(study_name=task.name, storage=storage, sampler=sampler)
+    except KeyError:
+        pass
     return optuna.create_study(study_name=task.name, storage=storage, directions=["minimize", "minimize"],
                                sampler=sampler, load_if_exists=True)
 

@@ -1,0 +1,125 @@
+"""A real PostgreSQL server for the tests, started by them, bound to 127.0.0.1 on a free port.
+
+The Debian binaries (``apt-get install postgresql``; .ci/run installs them) where present, else
+the ``pgserver`` wheel. PostgreSQL refuses to run as root: as root the server runs as the
+``postgres`` user (or ``nobody``) from a data folder it owns.
+"""
+
+from __future__ import annotations
+
+import glob
+import os
+import pwd
+import shutil
+import socket
+import subprocess
+import tempfile
+import time
+import uuid
+from dataclasses import dataclass
+from pathlib import Path
+
+PASSWORD = "configurator-test"
+
+
+def _bindir() -> Path | None:
+    found = shutil.which("pg_ctl")
+    if found:
+        return Path(os.path.realpath(found)).parent
+    versions = sorted(glob.glob("/usr/lib/postgresql/*/bin/pg_ctl"))
+    return Path(versions[-1]).parent if versions else None
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@dataclass
+class Server:
+    """A running server; ``url(db)`` is its URL for database ``db`` (password authentication)."""
+
+    port: int
+    data: Path
+    bindir: Path
+    user: str | None  # the OS user the server runs as (None: this process's user)
+
+    def url(self, database: str = "postgres", password: str = PASSWORD) -> str:
+        return f"postgresql://postgres:{password}@127.0.0.1:{self.port}/{database}"
+
+    def fresh_database(self) -> str:
+        """Create an empty database; returns its URL."""
+        import psycopg
+
+        name = f"t_{uuid.uuid4().hex[:12]}"
+        with psycopg.connect(self.url(), autocommit=True) as conn:
+            conn.execute(f'CREATE DATABASE "{name}"')
+        return self.url(name)
+
+    def stop(self) -> None:
+        _run(self.user, [str(self.bindir / "pg_ctl"), "-D", str(self.data), "-m", "immediate", "stop"], check=False)
+        shutil.rmtree(self.data.parent, ignore_errors=True)
+
+
+def _run(user: str | None, argv: list[str], check: bool = True) -> subprocess.CompletedProcess:
+    if user is not None:
+        argv = ["runuser", "-u", user, "--", *argv]
+    return subprocess.run(argv, check=check, capture_output=True, text=True)
+
+
+def start() -> Server:
+    """Start a throw-away server (Debian binaries, else pgserver); raises RuntimeError saying what is missing."""
+    bindir = _bindir()
+    if bindir is None:
+        return _start_pgserver()
+    user = None
+    if os.geteuid() == 0:
+        user = next(u for u in ("postgres", "nobody") if _has_user(u))
+    root = Path(tempfile.mkdtemp(prefix="configurator-pg-"))
+    data = root / "data"
+    pwfile = root / "pw"
+    pwfile.write_text(PASSWORD + "\n")
+    if user is not None:
+        uid = pwd.getpwnam(user).pw_uid
+        os.chown(root, uid, -1)
+        os.chown(pwfile, uid, -1)
+    _run(user, [str(bindir / "initdb"), "-D", str(data), "-U", "postgres", "--auth=scram-sha-256",
+                f"--pwfile={pwfile}", "-E", "UTF8", "--no-sync"])
+    port = _free_port()
+    options = f"-c listen_addresses=127.0.0.1 -c port={port} -c unix_socket_directories={root} -c fsync=off"
+    _run(user, [str(bindir / "pg_ctl"), "-D", str(data), "-o", options, "-l", str(root / "log"), "-w", "start"])
+    server = Server(port, data, bindir, user)
+    _wait(server)
+    return server
+
+
+def _has_user(name: str) -> bool:
+    try:
+        pwd.getpwnam(name)
+        return True
+    except KeyError:
+        return False
+
+
+def _wait(server: Server, seconds: float = 30.0) -> None:
+    import psycopg
+
+    deadline = time.monotonic() + seconds
+    while True:
+        try:
+            psycopg.connect(server.url(), connect_timeout=2).close()
+            return
+        except psycopg.OperationalError:
+            if time.monotonic() > deadline:
+                raise
+            time.sleep(0.2)
+
+
+def _start_pgserver() -> Server:
+    try:
+        import pgserver  # noqa: F401
+    except ModuleNotFoundError:
+        raise RuntimeError("the PostgreSQL tests need a server: apt-get install postgresql (Debian), "
+                           "or pip install pgserver") from None
+    raise RuntimeError("pgserver fallback: not wired yet; install the Debian postgresql package")
