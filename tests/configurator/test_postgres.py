@@ -1,0 +1,144 @@
+"""One study on PostgreSQL from several processes, against a real server these tests start.
+
+Two solves starting at the same moment on a fresh database (the schema race), a kill -9 of one
+of them and a resume, and connection problems as one line each.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import optuna
+import pytest
+
+import pgtest
+from configurator.cli._cli import main
+from configurator.search._storage import ATTR_OWNER, open_storage
+
+ROOT = Path(__file__).resolve().parents[2]
+
+TASK = """
+name = "pg"
+catalog = "actuator_module"
+[base]
+x = [-0.2, 0.0]
+y = [0.0, 0.0]
+z = [0.0, 0.0]
+[search]
+joints = [2]
+trials = 5
+seed = 5
+sampler = "random"
+[[targets]]
+position = [0.15, 0.05, 0.30]
+"""
+
+# Everything imported first, then wait for the start file: both solves reach the database at once.
+_AT_ONCE = """
+import os, sys, time
+import optuna, sqlalchemy, psycopg
+from configurator.cli._cli import main
+go = sys.argv[1]
+while not os.path.exists(go):
+    time.sleep(0.001)
+sys.exit(main(sys.argv[2:]))
+"""
+
+
+@pytest.fixture(scope="module")
+def server() -> pgtest.Server:
+    s = pgtest.start()
+    yield s
+    s.stop()
+
+
+def _task(tmp_path: Path) -> Path:
+    path = tmp_path / "pg.toml"
+    path.write_text(TASK)
+    return path
+
+
+def _start_together(tmp_path: Path, runs: list[list[str]]) -> list[subprocess.Popen]:
+    go = tmp_path / "go"
+    procs = [subprocess.Popen([sys.executable, "-c", _AT_ONCE, str(go), *argv], cwd=ROOT, stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE, text=True) for argv in runs]
+    time.sleep(4.0)  # both have imported everything by now (about 2 s here)
+    go.touch()
+    return procs
+
+
+def _trials(url: str) -> list[optuna.trial.FrozenTrial]:
+    """The study's trials (none while it does not exist yet)."""
+    try:
+        return optuna.load_study(study_name="pg", storage=open_storage(Path("."), url)).get_trials(deepcopy=False)
+    except KeyError:
+        return []
+
+
+def test_two_solves_starting_at_once_on_a_fresh_database(server: pgtest.Server, tmp_path: Path) -> None:
+    url = server.fresh_database()
+    task = _task(tmp_path)
+    runs = [["solve", str(task), "--storage", url, "--out", str(tmp_path / f"out{k}"), "--quiet", "--no-recording",
+             "--trials", "12"] for k in range(2)]
+    for proc in _start_together(tmp_path, runs):
+        _, err = proc.communicate(timeout=300)
+        assert proc.returncode == 0, err
+    trials = _trials(url)
+    assert len(trials) == 24 and all(t.state == optuna.trial.TrialState.COMPLETE for t in trials)
+    assert sorted(t.number for t in trials) == list(range(24))  # no gaps
+    by_process: dict[int, list[dict]] = {}
+    for t in trials:
+        by_process.setdefault(t.system_attrs[ATTR_OWNER][1], []).append(t.params)
+    first, second = by_process.values()
+    assert len(first) == len(second) == 12
+    assert first != second and first[0] != second[0]  # the two processes got different seeds
+
+
+def test_kill_9_of_one_solve_then_resume(server: pgtest.Server, tmp_path: Path) -> None:
+    url = server.fresh_database()
+    task = _task(tmp_path)
+    flags = ["--storage", url, "--quiet", "--no-recording"]
+    victim, survivor = _start_together(tmp_path, [["solve", str(task), "--out", str(tmp_path / "a"), *flags,
+                                                   "--trials", "2000"],
+                                                  ["solve", str(task), "--out", str(tmp_path / "b"), *flags,
+                                                   "--trials", "15"]])
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline:
+            owners = [t.system_attrs.get(ATTR_OWNER, [None, None])[1] for t in _trials(url) if t.state.is_finished()]
+            if owners.count(victim.pid) >= 3:
+                break
+            time.sleep(0.3)
+    finally:
+        victim.send_signal(signal.SIGKILL)
+        victim.wait()
+    _, err = survivor.communicate(timeout=300)
+    assert survivor.returncode == 0, err
+    before = {t.number for t in _trials(url) if t.state == optuna.trial.TrialState.COMPLETE}
+    assert main(["solve", str(task), "--out", str(tmp_path / "a"), *flags, "--trials", "3"]) == 0
+    after = _trials(url)
+    assert not [t for t in after if t.state == optuna.trial.TrialState.RUNNING]
+    completed = {t.number for t in after if t.state == optuna.trial.TrialState.COMPLETE}
+    assert before <= completed and len(completed) == len(before) + 3
+    assert sum(t.system_attrs.get(ATTR_OWNER, [None, None])[1] == os.getpid() for t in after) == 3
+
+
+@pytest.mark.parametrize("problem", ["wrong password", "server down", "missing database"])
+def test_connection_problems_are_one_line_and_write_nothing(server: pgtest.Server, tmp_path: Path,
+                                                            capsys: pytest.CaptureFixture, problem: str) -> None:
+    url = {"wrong password": server.url(password="wrong"),
+           "server down": f"postgresql://postgres:x@127.0.0.1:{pgtest._free_port()}/postgres",
+           "missing database": server.url("no_such_database")}[problem]
+    out = tmp_path / "out"
+    assert main(["solve", str(_task(tmp_path)), "--storage", url, "--out", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("configurator: --storage postgresql://postgres:***@127.0.0.1"), err
+    expected = {"wrong password": "password authentication failed", "server down": "Connection refused",
+                "missing database": 'database "no_such_database" does not exist'}[problem]
+    assert expected in err and "wrong" not in err.split("@")[0], err
+    assert not out.exists()
