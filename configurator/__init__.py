@@ -1,48 +1,67 @@
-"""Task-driven design of modular robot arms: tasks, evaluation, search.
+"""Task-driven design of modular robot arms: the public API (documented in docs/api.md).
 
-``evaluate(chain, targets)`` solves the inverse kinematics of every target on a
-:class:`grammar.SerialChain` and returns the paper's E_x [m] and E_tau [N m] with the postures
-behind them; ``load_task`` reads a task file and ``run_search`` runs the multi-objective TPE
-over a catalog's grammar. CasADi and Optuna load on first use, not on import.
+    import configurator as cf
+    task = cf.load_task("examples/lighting.toml")     # or cf.task_from_dict({...})
+    run = cf.solve(task, trials=200, out="runs/lighting")
+    for d in run.front():
+        print(d.trial, d.joints, d.e_x, d.e_tau, d.urdf_path)
+
+Lower down, :func:`evaluate` solves the IK of every target on one :class:`grammar.SerialChain`
+and :func:`evaluate_design` evaluates one design of a task. Every name loads on first use, so
+``import configurator`` imports neither CasADi, Optuna nor Rerun.
 """
 
 from __future__ import annotations
 
+import importlib
 from typing import Any
 
-from ._errors import ConfiguratorError, TaskError
-from .task._target import Target
-from .task._task import Task, load_task
-
-_LAZY = {
+_PUBLIC = {
+    # errors
+    "ConfiguratorError": "._errors",
+    "TaskError": "._errors",
+    # tasks
+    "Target": ".task._target",
+    "Task": ".task._task",
+    "load_task": ".task._task",
+    "task_from_dict": ".task._task",
+    # one chain, one design
     "Evaluation": ".evaluation._evaluate",
     "evaluate": ".evaluation._evaluate",
+    "REACHED": ".evaluation._evaluate",
     "IKOptions": ".kinematics._ik",
     "IKSolution": ".kinematics._ik",
     "solve_ik": ".kinematics._ik",
-    "SearchSettings": ".search._search",
-    "run_search": ".search._search",
+    "Design": ".evaluation._design",
+    "CandidateResult": ".evaluation._candidate",
+    "TargetResult": ".evaluation._candidate",
+    "evaluate_design": ".evaluation._candidate",
+    "build": ".evaluation._candidate",
+    # runs
+    "solve": "._run",
+    "open_run": "._run",
+    "Run": "._run",
+    "FrontDesign": "._run",
+    "TrialRecord": ".results._results",
+    "SAMPLERS": ".task._task",
+    # Pareto sets
+    "non_dominated": ".results._pareto",
+    "hypervolume": ".results._pareto",
+    "view": ".recording._view",
+    # catalogs
+    "catalog_summary": ".cli._catalog_summary",
 }
 
-__all__ = [
-    "ConfiguratorError",
-    "Evaluation",
-    "IKOptions",
-    "IKSolution",
-    "SearchSettings",
-    "Target",
-    "Task",
-    "TaskError",
-    "evaluate",
-    "load_task",
-    "run_search",
-    "solve_ik",
-]
+__all__ = sorted(_PUBLIC)
 
 
 def __getattr__(name: str) -> Any:
-    if name in _LAZY:
-        import importlib
-
-        return getattr(importlib.import_module(_LAZY[name], __name__), name)
+    if name in _PUBLIC:
+        value = getattr(importlib.import_module(_PUBLIC[name], __name__), name)
+        globals()[name] = value
+        return value
     raise AttributeError(f"module 'configurator' has no attribute {name!r}; public names are {', '.join(__all__)}")
+
+
+def __dir__() -> list[str]:
+    return __all__

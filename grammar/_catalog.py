@@ -16,8 +16,16 @@ import numpy as np
 
 from ._spatial import box_inertia, homogeneous, shift_inertia
 
+def _catalog_dir() -> Path:
+    # An installed wheel carries the catalogs as grammar/catalogs (pyproject's package-dir);
+    # a source checkout (and an editable install) has them beside the package.
+    here = Path(__file__).resolve().parent
+    installed = here / "catalogs"
+    return installed if installed.is_dir() else here.parent / "catalogs"
+
+
 #: The catalogs shipped with the project.
-CATALOG_DIR = Path(__file__).resolve().parent.parent / "catalogs"
+CATALOG_DIR = _catalog_dir()
 
 
 @dataclass(frozen=True)

@@ -15,11 +15,12 @@ EXIT_USAGE = 2
 
 
 def _catalog_check(args: argparse.Namespace) -> int:
-    from ._catalog_summary import catalog_summary
     from grammar import load_catalog
 
+    import configurator as cf
+
     catalog = load_catalog(Path(args.file))
-    print(catalog_summary(catalog, max_joints=args.joints))
+    print(cf.catalog_summary(catalog, max_joints=args.joints))
     return 0
 
 
@@ -30,9 +31,9 @@ def _solve(args: argparse.Namespace) -> int:
 
 
 def _view(args: argparse.Namespace) -> int:
-    from ..recording._view import view_command
+    import configurator as cf
 
-    return view_command(args)
+    return cf.view(args.run_dir, web=args.web, port=args.port)
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -74,13 +75,16 @@ def _parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     run: Callable[[argparse.Namespace], int] = args.run
-    from grammar import GrammarError
-
-    from .._errors import ConfiguratorError
+    from configurator import ConfiguratorError
 
     try:
         return run(args)
-    except (GrammarError, ConfiguratorError) as exc:
+    except Exception as exc:
+        # grammar is imported only by the commands that need it (not by `view`); a GrammarError
+        # cannot have been raised unless it was.
+        grammar = sys.modules.get("grammar")
+        if not isinstance(exc, (ConfiguratorError, *((grammar.GrammarError,) if grammar else ()))):
+            raise
         print(f"configurator: {exc}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:

@@ -18,13 +18,14 @@ from typing import Sequence
 
 import numpy as np
 
-from grammar import SerialChain
+from grammar import SerialChain, is_proper_rotation
 
 from ..kinematics._ik import IKOptions, solve_ik
 from ..task._target import Target
 
-#: How far from orthonormal a target rotation may be [-] (entries of R^T R - I).
-ROTATION_TOLERANCE = 1e-6
+#: [m] a target counts as reached when the position error is below this (the benchmarks'
+#: success criterion, the recording's green line, the viewer's "reaches every target").
+REACHED = 1e-3
 
 
 @dataclass(frozen=True, eq=False)
@@ -57,8 +58,8 @@ class Evaluation:
 
     @property
     def reached(self) -> np.ndarray:
-        """(T,) bool: position error below 1 mm (the benchmarks' success criterion)."""
-        return self.error < 1e-3
+        """(T,) bool: position error below :data:`REACHED`."""
+        return self.error < REACHED
 
 
 def _failed(reason: str, targets: int, dof: int) -> Evaluation:
@@ -87,9 +88,7 @@ def _check(targets: list[Target]) -> tuple[list[Target], str]:
         rotation = axis = None
         if t.rotation is not None:
             rotation = np.asarray(t.rotation, dtype=float)
-            if (rotation.shape != (3, 3) or not np.all(np.isfinite(rotation))
-                    or not np.allclose(rotation.T @ rotation, np.eye(3), atol=ROTATION_TOLERANCE)
-                    or np.linalg.det(rotation) < 0):
+            if not is_proper_rotation(rotation):
                 return [], f"target {k}: rotation must be a proper 3x3 rotation matrix, got {t.rotation!r}"
         elif t.axis is not None:
             axis = np.asarray(t.axis, dtype=float)

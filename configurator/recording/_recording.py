@@ -55,7 +55,7 @@ from grammar import Derivation, Grammar, GrammarError
 
 from ..evaluation._candidate import CandidateResult, build
 from ..evaluation._design import Design
-from ..results._results import TrialRecord, record_of, records
+from ..results._results import TrialRecord, records
 from ._scene import (
     TARGET_COLOR,
     REGION_COLOR,
@@ -81,6 +81,7 @@ from ._scene import (
     plot_xy,
     TIMELINE,
 )
+from ..evaluation._evaluate import REACHED as REACHED_TOLERANCE
 from ..task._task import Task
 from .._files import RECORDING_NAME
 
@@ -110,7 +111,6 @@ HISTORY_HYPERVOLUME = "history/hypervolume"
 #: Trials gathered before their columns are sent (bounds memory and chunk size).
 BATCH_TRIALS = 256
 #: A target counts as reached within this position error [m] (as ``Evaluation.reached``).
-REACHED_TOLERANCE = 1e-3
 #: Axis ticks of the front, as fractions of the reference point.
 TICKS = (0.0, 0.25, 0.5, 0.75, 1.0)
 #: Derivations whose boxes and document are kept (a search revisits many of them; some 40 kB each).
@@ -348,9 +348,10 @@ class _Recorder:
         self._row(HISTORY_HYPERVOLUME, rr.Scalars).add(n, 0, per_row={"scalars": front.hypervolume})
 
 
-def recording_id(task: Task, study: optuna.Study) -> str:
+def recording_id(task: Task) -> str:
     """The same for every recording of one run's study (so the viewer knows them as one)."""
-    return str(uuid.uuid5(uuid.NAMESPACE_URL, f"configurator/{task.name}/{study.study_name}"))
+    # The study is named after the task (search._search.create_study).
+    return str(uuid.uuid5(uuid.NAMESPACE_URL, f"configurator/{task.name}/{task.name}"))
 
 
 def _spawn_or_warn() -> str | None:
@@ -379,22 +380,22 @@ class LiveRecording:
         self.recorder: _Recorder | None = None
         self.waiting: list[TrialRecord] = []
 
-    def _start(self, study: optuna.Study, reference: tuple[float, float]) -> None:
-        rec = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id(self.task, study), send_properties=False)
+    def _start(self, reference: tuple[float, float]) -> None:
+        rec = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id(self.task), send_properties=False)
         rec.set_log_time_enabled(False)
         rec.set_sinks(rr.GrpcSink(self.url), default_blueprint=blueprint())
         rec.send_recording_name(f"{self.task.name} (live)")
         _log_static(rec, self.task, reference)
         self.rec, self.recorder = rec, _Recorder(rec, self.task, self.grammar, reference)
 
-    def __call__(self, study: optuna.Study, trial: optuna.trial.FrozenTrial) -> None:
-        row = record_of(trial, self.task.within_rating)
+    def __call__(self, row: TrialRecord) -> None:
+        """Stream one finished trial (``solve``'s ``on_trial``)."""
         if self.recorder is None:
             # Candidates before the first feasible one wait for the front's scale.
             self.waiting.append(row)
             if not row.feasible:
                 return
-            self._start(study, (2.0 * max(row.result.e_x, 1e-3), 2.0 * max(row.result.e_tau, 1e-3)))
+            self._start((2.0 * max(row.result.e_x, 1e-3), 2.0 * max(row.result.e_tau, 1e-3)))
             rows, self.waiting = self.waiting, []
         else:
             rows = [row]
@@ -427,7 +428,7 @@ def record_run(run_dir: Path, task: Task, grammar: Grammar, study: optuna.Study,
     rows = records(study, task.within_rating)
     reference = reference_point((r.result, r.feasible) for r in rows if r.result is not None)
 
-    rec = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id(task, study), send_properties=False)
+    rec = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id(task), send_properties=False)
     rec.set_log_time_enabled(False)
     layout = blueprint()
     try:

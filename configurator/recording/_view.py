@@ -17,7 +17,6 @@ Rerun settings. ``rerun analytics disable`` turns them off for good; set
 
 from __future__ import annotations
 
-import argparse
 import os
 import shutil
 import socket
@@ -76,11 +75,10 @@ def web_url(port: int) -> str:
     return f"http://{LOCALHOST}:{port}/?url=rerun%2Bhttp%3A%2F%2F{LOCALHOST}%3A{VIEWER_PORT}%2Fproxy"
 
 
-def view_command(args: argparse.Namespace) -> int:
-    """Open the recording; returns the viewer's exit status."""
-    path = recording_path(args.run_dir)
-    web = bool(getattr(args, "web", False))
-    port = int(getattr(args, "port", 9090))
+def view(run_dir: str | Path, *, web: bool = False, port: int = 9090) -> int:
+    """Open a run's recording in the Rerun viewer (native, or ``web``: served on 127.0.0.1:``port``)
+    and wait until it is closed (or Ctrl-C); returns the viewer's exit status."""
+    path = recording_path(run_dir)
     if web and not 0 < port < 65536:
         raise ConfiguratorError(f"--port must be a TCP port (1..65535), got {port}")
     if not web:

@@ -10,13 +10,15 @@ from ..task._task import Task
 
 
 def pareto_plot(path: Path, task: Task, rows: Sequence[Any], front: dict[str, Any]) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    # A Figure with its own Agg canvas, not pyplot: no global backend is set, so a notebook's
+    # inline plots keep working after a solve.
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
 
     counts = list(task.joints)
-    fig, axes = plt.subplots(1, len(counts), figsize=(4.2 * len(counts), 3.6), squeeze=False)
+    fig = Figure(figsize=(4.2 * len(counts), 3.6))
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(1, len(counts), squeeze=False)
     for ax, n in zip(axes[0], counts):
         points = [(r.result.e_x, r.result.e_tau) for r in rows if r.feasible and r.joints == n]
         if points:
@@ -34,5 +36,4 @@ def pareto_plot(path: Path, task: Task, rows: Sequence[Any], front: dict[str, An
     fig.tight_layout()
     tmp = path.with_name(f".{path.name}.tmp{os.getpid()}.png")
     fig.savefig(tmp, dpi=110)
-    plt.close(fig)
     os.replace(tmp, path)

@@ -7,12 +7,13 @@ and never reach the IK. A design already evaluated in this study is not evaluate
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing
 import time
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
+from typing import Callable, Iterator
 
 import optuna
 
@@ -38,7 +39,7 @@ class SearchSettings:
 
     storage: str | None = None  # an Optuna RDB URL; None: a journal file in the run folder
     workers: int = 1
-    sampler: str = "tpe"  # "tpe" (the project's), "tpe-default", "random", "nsga2"
+    sampler: str | None = None  # None: the task's; else "tpe", "tpe-default", "random", "nsga2"
 
 
 def make_sampler(kind: str, seed: int) -> optuna.samplers.BaseSampler:
@@ -113,6 +114,28 @@ def create_study(task: Task, storage: optuna.storages.BaseStorage, sampler: optu
     )
 
 
+def load_study(task: Task, run_dir: Path, url: str | None = None) -> optuna.Study:
+    """The run's existing study (raises ConfiguratorError when there is none)."""
+    from .._errors import ConfiguratorError
+
+    storage = open_storage(run_dir, url)
+    try:
+        return optuna.load_study(study_name=task.name, storage=storage, sampler=optuna.samplers.RandomSampler())
+    except KeyError:
+        raise ConfiguratorError(f"{run_dir}: no study named {task.name!r} (run `configurator solve` first)") from None
+
+
+@contextlib.contextmanager
+def _optuna_quiet() -> Iterator[None]:
+    """Optuna's per-trial INFO lines off while the search runs, the caller's level back after."""
+    level = optuna.logging.get_verbosity()
+    optuna.logging.set_verbosity(optuna.logging.ERROR)
+    try:
+        yield
+    finally:
+        optuna.logging.set_verbosity(level)
+
+
 def _optimize(
     task: Task,
     storage: optuna.storages.BaseStorage,
@@ -122,7 +145,7 @@ def _optimize(
     callbacks: list[Callable[[optuna.Study, optuna.trial.FrozenTrial], None]] | None = None,
 ) -> optuna.Study:
     """Run ``trials`` trials of the task's study in this process, with its own seed."""
-    study = create_study(task, storage, make_sampler(settings.sampler, seed))
+    study = create_study(task, storage, make_sampler(settings.sampler or task.sampler, seed))
     objective = Objective(task, Grammar(load_catalog(task.catalog_path)), known_results(study))
     study.optimize(objective, n_trials=trials, catch=(Exception,), callbacks=callbacks)
     return study
@@ -145,9 +168,18 @@ def run_search(
     up. The seed of a run is the task seed plus the number of trials already in the study, so a
     fresh run and a resumed one are both reproducible; worker ``k`` adds ``k`` more.
     """
-    optuna.logging.set_verbosity(optuna.logging.ERROR)
+    with _optuna_quiet():
+        return _run_search(task, run_dir, settings, callbacks)
+
+
+def _run_search(
+    task: Task,
+    run_dir: Path,
+    settings: SearchSettings,
+    callbacks: list[Callable[[optuna.Study, optuna.trial.FrozenTrial], None]] | None,
+) -> optuna.Study:
     storage = open_storage(run_dir, settings.storage)
-    probe = create_study(task, storage, make_sampler(settings.sampler, task.seed))
+    probe = create_study(task, storage, make_sampler(settings.sampler or task.sampler, task.seed))
     seed = task.seed + len(probe.get_trials(deepcopy=False))
     workers = max(1, settings.workers)
     shares = [task.trials // workers + (k < task.trials % workers) for k in range(workers)]

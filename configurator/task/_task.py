@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any, Sequence
 
 import numpy as np
 
@@ -36,6 +37,7 @@ class Task:
         within_rating: whether exceeding a module's rated torque makes a design infeasible.
         sampler: "tpe" (the paper's method, default), "nsga2" or "random".
         targets: the end-effector targets.
+        document: the task's tables as read or given (before validation turned them into fields).
     """
 
     name: str
@@ -49,17 +51,43 @@ class Task:
     within_rating: bool
     targets: tuple[Target, ...]
     sampler: str = "tpe"
+    document: dict[str, Any] | None = None  #: the tables as read (for a copy of the task)
+
+    def with_overrides(self, **overrides: Any) -> "Task":
+        """This task with ``trials``, ``seed``, ``joints`` or ``sampler`` replaced, validated."""
+        return with_overrides(self, **overrides)
+
+    @staticmethod
+    def from_dict(data: dict[str, Any], **kwargs: Any) -> "Task":
+        """A task built in code from a task file's tables; see :func:`task_from_dict`."""
+        return task_from_dict(data, **kwargs)
 
 
 def load_task(path: str | Path) -> Task:
     """Read and validate a task file; raises :class:`TaskError` naming file, key and the rule."""
     path = Path(path)
-    root = Table(load_toml(path, TaskError), str(path), "", TaskError)
+    return task_from_dict(load_toml(path, TaskError), source=path)
+
+
+def task_from_dict(data: dict[str, Any], *, source: str | Path = "<task>", relative_to: Path | None = None) -> Task:
+    """A task from the same tables a task file holds (``examples/README.md``), validated alike.
+
+    Args:
+        data: the task as nested dicts and lists, e.g. ``{"name": ..., "catalog": ..., "base": {...},
+            "search": {...}, "targets": [{"position": [x, y, z]}]}``.
+        source: what error messages name (a file path, or a label for a task built in code).
+        relative_to: the folder a catalog path is relative to (default: the source file's
+            folder, or the working directory for a task built in code).
+    """
+    path = Path(source)
+    if relative_to is None:
+        relative_to = path.parent if path.suffix == ".toml" else Path.cwd()
+    root = Table(data, str(source), "", TaskError)
     root.allow_only(("name", "catalog", "description", "base", "search", "payload", "targets"))
     name = root.string("name")
     if "/" in name or name.startswith("."):
         raise root.fail("name", f"must be a plain folder name (no '/', not starting with '.'), got {name!r}")
-    catalog_path = resolve_catalog_path(root.string("catalog"), relative_to=path.parent)
+    catalog_path = resolve_catalog_path(root.string("catalog"), relative_to=relative_to)
     if not catalog_path.is_file():
         raise root.fail(
             "catalog",
@@ -93,7 +121,7 @@ def load_task(path: str | Path) -> Task:
     if not targets:
         raise root.fail("targets", "at least one [[targets]] entry with a position is required")
     return Task(name, path, catalog_path, base_ranges, joint_counts, trials, seed, payload, within_rating, targets,
-                sampler)
+                sampler, data)
 
 
 def _target(t: Table) -> Target:
@@ -117,10 +145,11 @@ def with_overrides(
     *,
     trials: int | None = None,
     seed: int | None = None,
-    joints: str | None = None,
+    joints: str | Sequence[int] | None = None,
     sampler: str | None = None,
 ) -> Task:
-    """The task with command-line overrides applied (``joints`` as written: ``"2,3"``)."""
+    """The task with overrides applied (``joints`` as written on the command line, ``"2,3"``,
+    or as a sequence of counts); errors name the command-line option."""
     from dataclasses import replace
 
     where = "command line"
@@ -136,6 +165,8 @@ def with_overrides(
         if sampler not in SAMPLERS:
             raise TaskError(where, "", "--sampler", f"must be one of {', '.join(SAMPLERS)}, got {sampler!r}")
         task = replace(task, sampler=sampler)
+    if joints is not None and not isinstance(joints, str):
+        joints = ",".join(str(n) for n in joints)
     if joints is not None:
         try:
             counts = tuple(sorted({int(n) for n in joints.split(",")}))

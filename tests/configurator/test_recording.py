@@ -280,9 +280,9 @@ def test_spawn_streams_every_trial_live(tmp_path: Path) -> None:
     import time
 
     from configurator.recording._recording import LiveRecording
-    from configurator.search._search import SearchSettings, run_search
-    from configurator.task._task import load_task, with_overrides
+    import configurator as cf
     from configurator.recording._view import rerun_executable, viewer_env
+    from configurator.task._task import load_task, with_overrides
     from grammar import Grammar, load_catalog
 
     with socket.socket() as s:
@@ -302,7 +302,7 @@ def test_spawn_streams_every_trial_live(tmp_path: Path) -> None:
         task = with_overrides(load_task(root / "examples" / "lighting.toml"), trials=12)
         live = LiveRecording(f"rerun+http://127.0.0.1:{port}/proxy", task, Grammar(load_catalog(task.catalog_path)))
         (tmp_path / "run").mkdir()
-        run_search(task, tmp_path / "run", SearchSettings(), callbacks=[live])
+        cf.solve(task, out=tmp_path / "run", on_trial=live, write=False)
         live.close()
         time.sleep(1.0)
     finally:

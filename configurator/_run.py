@@ -1,0 +1,211 @@
+"""The public workflow: solve a task into a run folder, read its front, write its outputs.
+
+A *run* is a folder (default ``runs/<task name>``) holding the Optuna study and every output
+made from it. :func:`solve` adds trials to the run's study (resuming it when it exists) and
+writes the outputs; :class:`Run` reads the study back: its trials, its Pareto front, and
+``write()`` makes every output again as one set.
+
+Nothing here changes global state: Optuna's log level is restored after a search, no
+matplotlib backend is set, and no signal handler is installed (pass ``stop`` to end a search
+after the current trial; the command line sets it from SIGINT and SIGTERM).
+"""
+
+from __future__ import annotations
+
+import threading
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Callable, Sequence
+
+from ._files import DESIGNS_DIR
+from .task._task import Task, with_overrides
+
+if TYPE_CHECKING:
+    import optuna
+
+    from .evaluation._candidate import CandidateResult
+    from .evaluation._design import Design
+    from .results._results import TrialRecord
+
+#: ``stop`` of :func:`solve`: an event, or a function answering "stop now?" after each trial.
+StopSignal = threading.Event | Callable[[], bool]
+
+
+@dataclass(frozen=True)
+class FrontDesign:
+    """One design on a run's Pareto front.
+
+    Attributes:
+        trial: the Optuna trial number that found it.
+        joints: number of joints.
+        e_x: sum of position errors [m]. e_tau: sum of static torque norms [N m].
+        overall: non-dominated across every joint count of the run (else within its own count).
+        within_rating: no joint's torque exceeds its module's rated torque.
+        design: the evaluated design (derivation and base position).
+        result: the evaluation behind the numbers (per-target postures, reached points, torques).
+        run_dir: the run folder that holds its files.
+    """
+
+    trial: int
+    joints: int
+    e_x: float
+    e_tau: float
+    overall: bool
+    within_rating: bool
+    design: "Design"
+    result: "CandidateResult"
+    run_dir: Path
+
+    def _file(self, suffix: str) -> Path:
+        return self.run_dir / DESIGNS_DIR / f"trial-{self.trial}{suffix}"
+
+    @property
+    def urdf_path(self) -> Path:
+        """``designs/trial-<n>.urdf`` (written by :meth:`Run.write`)."""
+        return self._file(".urdf")
+
+    @property
+    def xacro_path(self) -> Path:
+        return self._file(".urdf.xacro")
+
+    @property
+    def instructions_path(self) -> Path:
+        """The step-by-step assembly instructions (markdown)."""
+        return self._file(".md")
+
+
+class Run:
+    """A run folder and its study.
+
+    Args:
+        task: the task the study searches.
+        run_dir: the folder.
+        storage: an Optuna RDB URL when the study lives in a database; None for the journal
+            file in the run folder.
+    """
+
+    def __init__(self, task: Task, run_dir: str | Path, storage: str | None = None) -> None:
+        self.task = task
+        self.path = Path(run_dir)
+        self.storage = storage
+        self._study: "optuna.Study | None" = None
+
+    def __repr__(self) -> str:
+        return f"Run({self.task.name!r}, {str(self.path)!r})"
+
+    @property
+    def study(self) -> "optuna.Study":
+        """The Optuna study (opened on first use)."""
+        if self._study is None:
+            from .search._search import load_study
+
+            self._study = load_study(self.task, self.path, self.storage)
+        return self._study
+
+    def trials(self) -> list["TrialRecord"]:
+        """Every finished trial, in trial-number order."""
+        from .results._results import records
+
+        return records(self.study, self.task.within_rating)
+
+    def front(self) -> list[FrontDesign]:
+        """The feasible non-dominated designs of each joint count, by joint count and then E_x."""
+        from .results._results import pareto_designs
+
+        return [
+            FrontDesign(r.number, r.joints, r.result.e_x, r.result.e_tau, overall, r.result.within_rating, r.design,
+                        r.result, self.path)
+            for r, overall in pareto_designs(self.trials())
+        ]
+
+    def write(self, recording: bool = True) -> None:
+        """Write every output from the study: trials.csv, pareto.json, designs/, pareto.png and,
+        with ``recording``, candidates.rrd."""
+        from grammar import Grammar, load_catalog
+
+        from .results._results import write_outputs
+
+        grammar = Grammar(load_catalog(self.task.catalog_path))
+        write_outputs(self.path, self.task, grammar, self.study)
+        if recording:
+            from .recording._recording import record_run
+
+            record_run(self.path, self.task, grammar, self.study)
+
+
+def open_run(run_dir: str | Path, task: Task, storage: str | None = None) -> Run:
+    """The run of ``task`` in ``run_dir`` (its study must exist)."""
+    return Run(task, run_dir, storage)
+
+
+def solve(
+    task: Task,
+    *,
+    trials: int | None = None,
+    seed: int | None = None,
+    joints: Sequence[int] | None = None,
+    sampler: str | None = None,
+    out: str | Path | None = None,
+    storage: str | None = None,
+    workers: int = 1,
+    on_trial: Callable[["TrialRecord"], None] | None = None,
+    stop: StopSignal | None = None,
+    write: bool = True,
+    recording: bool = True,
+    spawn_viewer: bool = False,
+) -> Run:
+    """Add trials to the task's run (resuming its study) and write its outputs.
+
+    Args:
+        task: from :func:`load_task` or :meth:`Task.from_dict`.
+        trials, seed, joints, sampler: override the task's ``[search]`` settings.
+        out: the run folder (default ``runs/<task name>``).
+        storage: an Optuna RDB URL (``postgresql://...``); default a journal file in ``out``.
+        workers: processes on this machine sharing the study.
+        on_trial: called in this process after each of its trials, with the finished trial.
+        stop: checked after each trial; once set (or returning True) the search ends after the
+            trials under way, and the outputs are written for what is done.
+        write: write the outputs (trials.csv, pareto.json, designs/, pareto.png).
+        recording: also write candidates.rrd (with ``write``).
+        spawn_viewer: also stream each trial of this process to a native Rerun viewer while
+            the search runs (started if none listens; a warning and no stream without a display).
+    """
+    from .search._search import SearchSettings, run_search
+
+    task = with_overrides(task, trials=trials, seed=seed, sampler=sampler, joints=joints)
+    run_dir = Path(out) if out is not None else Path("runs") / task.name
+    if workers < 1:
+        from ._errors import ConfiguratorError
+
+        raise ConfiguratorError(f"workers >= 1 must hold, got workers={workers}")
+    run_dir.mkdir(parents=True, exist_ok=True)
+    from .results._results import record_of
+
+    def record_of_trial(trial: "optuna.trial.FrozenTrial") -> "TrialRecord":
+        return record_of(trial, task.within_rating)
+
+    callbacks = []
+    if on_trial is not None:
+        callbacks.append(lambda study, trial: on_trial(record_of_trial(trial)))
+    if stop is not None:
+        is_set = stop.is_set if isinstance(stop, threading.Event) else stop
+        callbacks.append(lambda study, trial: study.stop() if is_set() else None)
+    live = None
+    if spawn_viewer:
+        from grammar import Grammar, load_catalog
+
+        from .recording._recording import live_recording
+
+        live = live_recording(task, Grammar(load_catalog(task.catalog_path)))
+        if live is not None:
+            callbacks.append(lambda study, trial: live(record_of_trial(trial)))
+    settings = SearchSettings(storage=storage, workers=workers, sampler=task.sampler)
+    run = Run(task, run_dir, storage)
+    try:
+        run._study = run_search(task, run_dir, settings, callbacks=callbacks)
+    finally:
+        if live is not None:
+            live.close()
+    if write:
+        run.write(recording=recording)
+    return run
