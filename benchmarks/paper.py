@@ -14,7 +14,7 @@ Definitions (the paper gives none):
   designs are within 1 mm is printed beside it;
 - E_tau ~ 0: E_tau < ``TAU_TOL`` = 1e-6 N m;
 - a joint is ``yaw`` when its axis is vertical at the zero posture, ``pitch`` when horizontal
-  (``configurator.cli._catalog_summary.joint_kind``), and ``idle`` as well when in every posture
+  (``grammar.joint_kind``), and ``idle`` as well when in every posture
   the end effector and the mass it carries lie on its axis (it changes neither objective);
 - "the 4-joint front is no better than the 3-joint one": the least E_tau among 4-joint designs
   with E_x ~ 0 is at least ``(1 - NO_BETTER_TOL)`` = 90 % of the 3-joint one's (the hypervolume
@@ -59,7 +59,7 @@ import optuna
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from configurator.evaluation._candidate import build, evaluate_design  # noqa: E402
-from configurator.cli._catalog_summary import joint_kind, root_joint_kind  # noqa: E402
+from grammar import joint_kind  # noqa: E402
 from configurator.evaluation._design import Design  # noqa: E402
 from configurator.results._pareto import hypervolume, non_dominated  # noqa: E402
 from configurator.results._results import TrialRecord, records, write_outputs  # noqa: E402
@@ -445,7 +445,7 @@ def root_yaw(outcomes: list[Outcome]) -> Finding:
                     high += 1
                     high_yaw += root == "yaw"
     general = next(o.grammar for o in outcomes if o.grammar.catalog.name == "general")
-    mounts = [root_joint_kind(general.catalog, b) for b in general.bases]
+    mounts = [general.catalog.root_joint_kind(b) for b in general.bases]
     yaw_mounts = mounts.count("yaw")
     numbers = (f"yaw roots: {low_yaw} of {low} low-torque front designs ({100 * low_yaw / max(low, 1):.0f} %, holds if"
                f" >= {100 * ROOT_YAW_SHARE:.0f} %), {high_yaw} of {high} high-torque ones; {yaw_mounts} of {len(mounts)} base"

@@ -24,7 +24,7 @@ from ._errors import CatalogError, DerivationError, GrammarError
 from ._grammar import END, START, Derivation, End, Grammar
 from ._instructions import assembly_instructions
 from ._overlap import Overlap, OverlapReport, check_overlaps
-from ._spatial import is_proper_rotation, rotation_from_rpy
+from ._spatial import is_proper_rotation, joint_kind, rotation_from_rpy
 from ._toml import Table, load_toml
 from ._urdf import expand_xacro, urdf_string, xacro_document
 from ._xacro_macros import VELOCITY_LIMIT
@@ -35,6 +35,7 @@ __all__ = [
     "load_toml",
     "read_document",
     "is_proper_rotation",
+    "joint_kind",
     "rotation_from_rpy",
     "CATALOG_DIR",
     "END",

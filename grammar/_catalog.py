@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from ._spatial import box_inertia, homogeneous, shift_inertia
+from ._spatial import box_inertia, homogeneous, joint_kind, shift_inertia
 
 def _catalog_dir() -> Path:
     # An installed wheel carries the catalogs as grammar/catalogs (pyproject's package-dir);
@@ -237,6 +237,14 @@ class Catalog:
 
     def base_mount(self, ident: str) -> BaseMount:
         return _by_id(self.base_mounts, ident, "base mount")
+
+    def root_joint_kind(self, base_id: str) -> str:
+        """``yaw`` when base mount ``base_id`` puts the root joint's axis vertical, ``pitch`` when
+        horizontal (``tilted`` otherwise): the paper's first finding is about this choice."""
+        base = self.base_mount(base_id)
+        module = self.module(base.module)
+        R_base_joint = np.array(base.module_pose.rotation) @ np.array(module.joint.origin.rotation)
+        return joint_kind(R_base_joint @ np.array(module.joint.axis))
 
     def connection(self, ident: str) -> Connection:
         return _by_id(self.connections, ident, "connection")

@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._document import AssemblyDocument, _Call, _floats, read_document
-from ._spatial import rotation_from_rpy
+from ._spatial import joint_kind, rotation_from_rpy
 
 _KIND_NAMES = {"base_mount": "base mount", "module": "module", "attachment": "attachment"}
 _TOL = 1e-6
@@ -213,14 +213,12 @@ def _direction(v: np.ndarray, frame: str = "") -> str:
     return f"{_vec(v)}{of}"
 
 
+_KIND_TEXT = {"yaw": "yaw: vertical axis", "pitch": "pitch: horizontal axis", "tilted": "tilted axis"}
+
+
 def _joint_kind(axis_world: np.ndarray) -> str:
-    """yaw (vertical axis), pitch (horizontal) or tilted, at the zero posture."""
-    vertical = abs(float(axis_world[2]))
-    if vertical > 1.0 - _TOL:
-        return "yaw: vertical axis"
-    if vertical < _TOL:
-        return "pitch: horizontal axis"
-    return "tilted axis"
+    """The joint's kind (:func:`joint_kind`) as the instructions word it."""
+    return _KIND_TEXT[joint_kind(axis_world, _TOL)]
 
 
 def _mount_text(z: np.ndarray, axis: np.ndarray | None) -> str:

@@ -67,6 +67,17 @@ def is_proper_rotation(R: np.ndarray, tol: float = ROTATION_TOLERANCE) -> bool:
     )
 
 
+def joint_kind(axis_world: np.ndarray, tol: float = 1e-6) -> str:
+    """Name a joint by its axis in the world at the zero posture: ``yaw`` (vertical axis),
+    ``pitch`` (horizontal) or ``tilted``."""
+    vertical = abs(float(axis_world[2]))
+    if vertical > 1.0 - tol:
+        return "yaw"
+    if vertical < tol:
+        return "pitch"
+    return "tilted"
+
+
 #: The 4x4 identity, to copy (cheaper than np.eye: transforms are made by the thousand).
 _EYE4 = np.eye(4)
 _EYE4.setflags(write=False)

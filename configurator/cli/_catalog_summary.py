@@ -7,25 +7,6 @@ import numpy as np
 from grammar import Catalog, Grammar
 
 
-def root_joint_kind(catalog: Catalog, base_id: str) -> str:
-    """``yaw`` when a base mount puts the root joint's axis vertical, ``pitch`` when horizontal."""
-    base = catalog.base_mount(base_id)
-    module = catalog.module(base.module)
-    R_base_joint = np.array(base.module_pose.rotation) @ np.array(module.joint.origin.rotation)
-    axis_world = R_base_joint @ np.array(module.joint.axis)
-    return joint_kind(axis_world)
-
-
-def joint_kind(axis_world: np.ndarray) -> str:
-    """Name a joint by its axis in the world at the zero posture: yaw, pitch or tilted."""
-    vertical = abs(float(axis_world[2]))
-    if vertical > 1.0 - 1e-6:
-        return "yaw"
-    if vertical < 1e-6:
-        return "pitch"
-    return "tilted"
-
-
 def catalog_summary(catalog: Catalog, max_joints: int = 4) -> str:
     grammar = Grammar(catalog)
     lines = [f"catalog: {catalog.name} ({catalog.path})"]
@@ -49,7 +30,7 @@ def catalog_summary(catalog: Catalog, max_joints: int = 4) -> str:
             )
     lines.append(f"base mounts: {len(catalog.base_mounts)}")
     for b in catalog.base_mounts:
-        lines.append(f"  {b.id}: holds {b.module}, root joint {root_joint_kind(catalog, b.id)}")
+        lines.append(f"  {b.id}: holds {b.module}, root joint {catalog.root_joint_kind(b.id)}")
     lines.append(f"connections: {len(catalog.connections)}")
     lines.append(f"ends: {len(grammar.ends)}")
     lines.append("derivations:")

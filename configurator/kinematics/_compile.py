@@ -9,7 +9,7 @@ Cache: ``$CONFIGURATOR_CACHE`` if set, else ``$XDG_CACHE_HOME/configurator`` (de
 ``~/.cache/configurator``), sub-folder ``casadi``. A file's name carries a hash of the CasADi
 version, the source of the modules that build the expressions, the compiler command and the
 function's own key, so editing the code or upgrading CasADi rebuilds instead of loading a stale
-library. Several processes may start at once: one holds an ``fcntl`` lock on the entry and
+library. Several processes may start at once: one holds a file lock on the entry (``fcntl``, or ``msvcrt`` on Windows) and
 compiles into a temporary file that it renames into place (``os.replace`` is atomic), the others
 wait on the lock and then load the finished file; a reader never sees a half-written library.
 
@@ -23,7 +23,7 @@ and results between numpy and DM.
 
 from __future__ import annotations
 
-import fcntl
+import contextlib
 import hashlib
 import os
 import platform
@@ -33,7 +33,7 @@ import tempfile
 import threading
 import warnings
 from pathlib import Path
-from typing import Callable
+from typing import Callable, Iterator
 
 import casadi as ca
 import numpy as np
@@ -101,15 +101,42 @@ def _library(name: str, tag: str, build: Callable[[], ca.Function]) -> Path:
     target = folder / f"{tag}.so"
     if target.exists():
         return target
-    with open(folder / f"{tag}.lock", "w") as lock:
-        # Whoever gets the lock first compiles; the rest find the file when they get it.
-        fcntl.flock(lock, fcntl.LOCK_EX)
-        try:
-            if not target.exists():
-                _compile(name, build(), target)
-        finally:
-            fcntl.flock(lock, fcntl.LOCK_UN)
+    # Whoever gets the lock first compiles; the rest find the file when they get it.
+    with _file_lock(folder / f"{tag}.lock"):
+        if not target.exists():
+            _compile(name, build(), target)
     return target
+
+
+@contextlib.contextmanager
+def _file_lock(path: Path) -> Iterator[None]:
+    """An exclusive lock between processes: ``fcntl.flock`` on POSIX, ``msvcrt.locking`` on
+    Windows (no fcntl there). The operating system drops either when its holder dies, so a
+    killed compile never leaves a lock behind."""
+    with open(path, "a+b") as f:
+        try:
+            import fcntl
+        except ImportError:  # Windows
+            import msvcrt
+
+            f.seek(0)
+            while True:
+                try:
+                    msvcrt.locking(f.fileno(), msvcrt.LK_LOCK, 1)  # retries for 10 s, then raises
+                    break
+                except OSError:
+                    continue
+            try:
+                yield
+            finally:
+                f.seek(0)
+                msvcrt.locking(f.fileno(), msvcrt.LK_UNLCK, 1)
+            return
+        fcntl.flock(f, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(f, fcntl.LOCK_UN)
 
 
 def _compile(name: str, function: ca.Function, target: Path) -> None:

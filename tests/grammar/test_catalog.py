@@ -82,9 +82,8 @@ def test_actuator_module_numbers_are_the_papers() -> None:
     (box,) = module.boxes
     assert sorted(box.size) == pytest.approx([0.07, 0.07, 0.115])
     assert "MN2212" in module.description and "50:1" in module.description and "47:1" in module.description
-    from configurator.cli._catalog_summary import root_joint_kind
 
-    kinds = {root_joint_kind(catalog, b.id) for b in catalog.base_mounts}
+    kinds = {catalog.root_joint_kind(b.id) for b in catalog.base_mounts}
     assert kinds == {"yaw", "pitch"}
 
 
