@@ -35,8 +35,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 import grammar  # noqa: E402
-from configurator import Target, solve_ik  # noqa: E402
-from configurator.kinematics._kinematics import chain_expr, pack, param_size  # noqa: E402
+from configurator import Target, kinematics_function, pack_chain, solve_ik  # noqa: E402
 
 SUCCESS = 1e-3  #: [m]
 
@@ -44,9 +43,10 @@ SUCCESS = 1e-3  #: [m]
 @lru_cache(maxsize=None)
 def ipopt_solver(dof: int) -> ca.Function:
     """One NLP per joint count: min ||p(q) - x_ref||^2 over q in the limits, chain as parameter."""
+    kin = kinematics_function(dof)
     q = ca.SX.sym("q", dof)
-    params, x_ref = ca.SX.sym("params", param_size(dof)), ca.SX.sym("x_ref", 3)
-    r = chain_expr(q, params).p_world_ee - x_ref
+    params, x_ref = ca.SX.sym("params", kin.numel_in(1)), ca.SX.sym("x_ref", 3)
+    r = kin(q, params)[0][:3, 3] - x_ref
     nlp = {"x": q, "p": ca.vertcat(params, x_ref), "f": ca.dot(r, r)}
     opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes"}
     return ca.nlpsol("baseline", "ipopt", nlp, opts)
@@ -54,7 +54,7 @@ def ipopt_solver(dof: int) -> ca.Function:
 
 def baseline(chain: grammar.SerialChain, x: np.ndarray) -> np.ndarray:
     """Position errors [m] of one IPOPT solve per target from q = 0."""
-    solver, params = ipopt_solver(chain.dof), pack(chain)
+    solver, params = ipopt_solver(chain.dof), pack_chain(chain)
     errors = []
     for x_ref in x:
         sol = solver(x0=np.zeros(chain.dof), p=np.concatenate([params, x_ref]), lbx=chain.lower, ubx=chain.upper)

@@ -32,6 +32,8 @@ _PUBLIC = {
     "IKOptions": ".kinematics._ik",
     "IKSolution": ".kinematics._ik",
     "solve_ik": ".kinematics._ik",
+    "kinematics_function": ".kinematics._kinematics",
+    "pack_chain": ".kinematics._kinematics:pack",
     "Design": ".evaluation._design",
     "CandidateResult": ".evaluation._candidate",
     "TargetResult": ".evaluation._candidate",
@@ -57,7 +59,8 @@ __all__ = sorted(_PUBLIC)
 
 def __getattr__(name: str) -> Any:
     if name in _PUBLIC:
-        value = getattr(importlib.import_module(_PUBLIC[name], __name__), name)
+        module, _, attribute = _PUBLIC[name].partition(":")
+        value = getattr(importlib.import_module(module, __name__), attribute or name)
         globals()[name] = value
         return value
     raise AttributeError(f"module 'configurator' has no attribute {name!r}; public names are {', '.join(__all__)}")
