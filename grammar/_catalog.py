@@ -206,6 +206,12 @@ class Connection:
         mount: the mount of the carrying module it sits on.
         next_module: id of the module mounted on the attachment's face.
         placement: that module's frame in the attachment's face frame.
+        placement_name: the placement's name in its entry (or placement set).
+        entry: the id of the ``[[connections]]`` entry it comes from (``id`` itself when that
+            entry has one mount and one placement).
+
+    Code reads these fields, never the parts of ``id``: names may not hold ``/`` or ``@``, but
+    an id is only an identity.
     """
 
     id: str
@@ -213,6 +219,8 @@ class Connection:
     mount: str
     next_module: str
     placement: Pose
+    placement_name: str = ""
+    entry: str = ""
 
 
 @dataclass(frozen=True)

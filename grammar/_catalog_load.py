@@ -22,7 +22,7 @@ from ._catalog import (
     Pose,
 )
 from ._spatial import is_proper_rotation, rotation_from_rpy
-from ._toml import Table, load_toml, unique_ids
+from ._toml import Table, check_name, load_toml, unique_ids
 
 _POSE_KEYS = ("xyz", "xyz_per_length", "rpy_deg", "quarter_turns", "matrix", "name")
 _PART_KEYS = ("id", "description", "boxes", "mass", "density", "com", "inertia")
@@ -188,7 +188,7 @@ def _module(t: Table) -> Module:
     if not mounts_table.data:
         raise t.fail("mounts", "a module needs at least one mount for attachments")
     mounts = tuple(
-        (name, _pose(mounts_table.table(name, entry=f"{t.entry}.mounts.{name}")))
+        (check_name(mounts_table, name, name), _pose(mounts_table.table(name, entry=f"{t.entry}.mounts.{name}")))
         for name in mounts_table.data
     )
     return Module(**_part_fields(t), joint=spec, mounts=mounts)
@@ -226,7 +226,7 @@ def _connections(
     seen: set[str] = set()
     for t in root.tables("connections"):
         t.allow_only(("id", "attachment", "mounts", "next", "next_module", "description"))
-        ident = t.string("id")
+        ident = check_name(t, "id", t.string("id"))
         attachment = t.string("attachment")
         if attachment not in attachment_ids:
             raise t.fail("attachment", f"must name an attachment, one of {', '.join(attachment_ids)}; got {attachment!r}")
@@ -247,7 +247,7 @@ def _connections(
                 if cid in seen:
                     raise t.fail("id", f"duplicate connection id {cid!r}; ids must be unique")
                 seen.add(cid)
-                out.append(Connection(cid, attachment, mount, next_module, pose))
+                out.append(Connection(cid, attachment, mount, next_module, pose, name, ident))
     return tuple(out)
 
 
@@ -265,8 +265,9 @@ def _placements(t: Table, sets: dict[str, list[Table]]) -> list[tuple[str, Pose]
     out = []
     for k, item in enumerate(items):
         name = item.data.get("name", f"p{k}")
-        if not isinstance(name, str) or not name:
+        if not isinstance(name, str):
             raise item.fail("name", f"must be a non-empty string, got {name!r}")
+        check_name(item, "name", name)
         out.append((name, _pose(item)))
     if len({n for n, _ in out}) != len(out):
         raise t.fail("next", "placement names must be unique")

@@ -155,11 +155,23 @@ class Table:
         return value
 
 
+#: Characters that join names into ids (``<entry>/<mount>/<placement>``, ``<attachment>@<mount>``):
+#: a name holding one would make two different things look alike.
+SEPARATORS = ("/", "@")
+
+
+def check_name(t: Table, key: str, name: str) -> str:
+    """``name`` unless it is empty or holds a separator (:data:`SEPARATORS`)."""
+    if not name or any(sep in name for sep in SEPARATORS):
+        raise t.fail(key, f"must be a non-empty name without {' or '.join(repr(s) for s in SEPARATORS)}, got {name!r}")
+    return name
+
+
 def unique_ids(tables: list[Table], what: str) -> None:
-    """Reject two entries of one kind with the same id."""
+    """Reject two entries of one kind with the same id, and ids holding a separator."""
     seen: set[str] = set()
     for t in tables:
-        ident = t.string("id")
+        ident = check_name(t, "id", t.string("id"))
         if ident in seen:
             raise t.fail("id", f"duplicate {what} id {ident!r}; ids must be unique")
         seen.add(ident)

@@ -243,9 +243,10 @@ def _info(assembly: Assembly, inst: _Instance) -> dict[str, str]:
         info["mount"] = g.nodes[inst.name]["mount"]
     elif inst.kind == "module" and inst.parent != "base":
         cid = g.edges[inst.parent, inst.name]["connection"]
-        # Ids of expanded entries end in /<mount>/<placement>; a one-way entry keeps its bare id.
+        connection = assembly.grammar.connection(cid)
         info["connection"] = cid
-        info["placement"] = cid.rsplit("/", 1)[1] if "/" in cid else ""
+        # A one-way entry (one mount, one placement) has nothing to choose: no placement named.
+        info["placement"] = connection.placement_name if connection.id != connection.entry else ""
         info["placement_rpy"] = _kept(assembly.grammar.catalog, ("placement", cid), lambda: _rpy_text(
             np.array(assembly.grammar.connection(cid).placement.rotation, dtype=float).tobytes()))
     length = inst.length or 0.0

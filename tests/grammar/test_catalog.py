@@ -150,6 +150,12 @@ BAD = {
     "unknown placement set": (("next = [{ quarter_turns = [0, 0, 0] }, { quarter_turns = [1, 0, 0] }]", 'next = "many"'), "connections[c]: next", "placement set"),
     "bad quarter turns": (("quarter_turns = [1, 0, 0]", "quarter_turns = [1.5, 0, 0]"), "connections[c].next[1]: quarter_turns", "whole numbers"),
     "NaN number": (("rated_torque = 5.0", "rated_torque = nan"), "modules[m].joint: rated_torque", "finite"),
+    # Ids are joined with '/' and '@' (expanded connections, ends): names may not hold them.
+    "slash in a module id": (('id = "m"', 'id = "m/2"'), "id", "without '/' or '@'"),
+    "at in a connection id": (('id = "c"', 'id = "c@top"'), "connections[c@top]: id", "without '/' or '@'"),
+    "slash in a mount name": (("mounts = { top =", 'mounts = { "to/p" ='), "to/p", "without '/' or '@'"),
+    "at in a placement name": (("{ quarter_turns = [1, 0, 0] }]", '{ quarter_turns = [1, 0, 0], name = "p@1" }]'),
+                               "connections[c].next[1]: name", "without '/' or '@'"),
 }
 
 
