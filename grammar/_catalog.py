@@ -14,10 +14,18 @@ from typing import Any
 
 import numpy as np
 
-from ._spatial import box_inertia, homogeneous, shift_inertia
+from ._spatial import box_inertia, homogeneous, joint_kind, shift_inertia
+
+def _catalog_dir() -> Path:
+    # An installed wheel carries the catalogs as grammar/catalogs (pyproject's package-dir);
+    # a source checkout (and an editable install) has them beside the package.
+    here = Path(__file__).resolve().parent
+    installed = here / "catalogs"
+    return installed if installed.is_dir() else here.parent / "catalogs"
+
 
 #: The catalogs shipped with the project.
-CATALOG_DIR = Path(__file__).resolve().parent.parent / "catalogs"
+CATALOG_DIR = _catalog_dir()
 
 
 @dataclass(frozen=True)
@@ -198,6 +206,12 @@ class Connection:
         mount: the mount of the carrying module it sits on.
         next_module: id of the module mounted on the attachment's face.
         placement: that module's frame in the attachment's face frame.
+        placement_name: the placement's name in its entry (or placement set).
+        entry: the id of the ``[[connections]]`` entry it comes from (``id`` itself when that
+            entry has one mount and one placement).
+
+    Code reads these fields, never the parts of ``id``: names may not hold ``/`` or ``@``, but
+    an id is only an identity.
     """
 
     id: str
@@ -205,6 +219,8 @@ class Connection:
     mount: str
     next_module: str
     placement: Pose
+    placement_name: str = ""
+    entry: str = ""
 
 
 @dataclass(frozen=True)
@@ -229,6 +245,14 @@ class Catalog:
 
     def base_mount(self, ident: str) -> BaseMount:
         return _by_id(self.base_mounts, ident, "base mount")
+
+    def root_joint_kind(self, base_id: str) -> str:
+        """``yaw`` when base mount ``base_id`` puts the root joint's axis vertical, ``pitch`` when
+        horizontal (``tilted`` otherwise): the paper's first finding is about this choice."""
+        base = self.base_mount(base_id)
+        module = self.module(base.module)
+        R_base_joint = np.array(base.module_pose.rotation) @ np.array(module.joint.origin.rotation)
+        return joint_kind(R_base_joint @ np.array(module.joint.axis))
 
     def connection(self, ident: str) -> Connection:
         return _by_id(self.connections, ident, "connection")

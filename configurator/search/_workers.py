@@ -26,7 +26,7 @@ from typing import Callable
 import numpy as np
 import optuna
 
-from .._errors import RunFailed
+from .._errors import ConfiguratorError, RunFailed
 from ..task._task import Task
 from ._fingerprint import ATTR_FINGERPRINT, check_fingerprint, run_fingerprint
 from ._storage import fail_stale_trials, mark_owner, open_storage, study_lock
@@ -46,7 +46,7 @@ class SearchSettings:
 
     storage: str | None = None  # an Optuna RDB URL; None: a journal file in the run folder
     workers: int = 1
-    sampler: str = "tpe"  # "tpe" (the project's), "tpe-default", "random", "nsga2"
+    sampler: str | None = None  # None: the task's; else "tpe", "tpe-default", "random", "nsga2"
 
 
 def process_seed(task_seed: int, number: int) -> int:
@@ -66,6 +66,15 @@ def create_study(task: Task, storage: optuna.storages.BaseStorage,
         pass
     return optuna.create_study(study_name=task.name, storage=storage, directions=["minimize", "minimize"],
                                sampler=sampler, load_if_exists=True)
+
+
+def load_study(task: Task, run_dir: Path, url: str | None = None) -> optuna.Study:
+    """The run's existing study (raises ConfiguratorError when there is none)."""
+    storage = open_storage(run_dir, url)
+    try:
+        return optuna.load_study(study_name=task.name, storage=storage, sampler=optuna.samplers.RandomSampler())
+    except KeyError:
+        raise ConfiguratorError(f"{run_dir}: no study named {task.name!r} (run `configurator solve` first)") from None
 
 
 def open_study(task: Task, storage: optuna.storages.BaseStorage, processes: int, where: str) -> list[int]:
@@ -134,7 +143,8 @@ def _worker(task: Task, run_dir: Path, settings: SearchSettings, seed: int, tria
             study.stop()
 
     try:
-        optimize(task, open_storage(run_dir, settings.storage), settings.sampler, seed, trials, [report])
+        optimize(task, open_storage(run_dir, settings.storage), settings.sampler or task.sampler, seed, trials,
+                 [report])
     except BaseException as exc:  # noqa: BLE001 - every failure goes to the main process, then exit 1
         events.put(("error", f"{type(exc).__name__}: {exc}".splitlines()[0], traceback.format_exc()))
         events.close()
@@ -152,8 +162,16 @@ def run_search(task: Task, run_dir: Path, settings: SearchSettings = SearchSetti
     :class:`RunFailed` when a worker process failed, and any exception that is not a candidate's
     own failure (the trials finished before it stay in the study).
     """
-    optuna.logging.set_verbosity(optuna.logging.ERROR)
-    callbacks = list(callbacks or [])
+    level = optuna.logging.get_verbosity()
+    optuna.logging.set_verbosity(optuna.logging.ERROR)  # no INFO line per trial; the caller's level back after
+    try:
+        return _run_search(task, run_dir, settings, list(callbacks or []), stop)
+    finally:
+        optuna.logging.set_verbosity(level)
+
+
+def _run_search(task: Task, run_dir: Path, settings: SearchSettings, callbacks: list[Callback],
+                stop: StopFlag | None) -> optuna.Study:
     storage = open_storage(run_dir, settings.storage)
     workers = max(1, min(settings.workers, task.trials))
     numbers = open_study(task, storage, workers, str(run_dir) if settings.storage is None else "--storage")
@@ -205,7 +223,7 @@ def run_search(task: Task, run_dir: Path, settings: SearchSettings = SearchSetti
     study = create_study(task, storage)
     try:
         if not stop_all.is_set():
-            study = optimize(task, storage, settings.sampler, process_seed(task.seed, numbers[0]), shares[0],
+            study = optimize(task, storage, settings.sampler or task.sampler, process_seed(task.seed, numbers[0]), shares[0],
                              [main_callback])
     except BaseException:
         stop_all.set()

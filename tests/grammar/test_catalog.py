@@ -82,9 +82,8 @@ def test_actuator_module_numbers_are_the_papers() -> None:
     (box,) = module.boxes
     assert sorted(box.size) == pytest.approx([0.07, 0.07, 0.115])
     assert "MN2212" in module.description and "50:1" in module.description and "47:1" in module.description
-    from configurator.cli._catalog_summary import root_joint_kind
 
-    kinds = {root_joint_kind(catalog, b.id) for b in catalog.base_mounts}
+    kinds = {catalog.root_joint_kind(b.id) for b in catalog.base_mounts}
     assert kinds == {"yaw", "pitch"}
 
 
@@ -153,6 +152,12 @@ BAD = {
     "NaN number": (("rated_torque = 5.0", "rated_torque = nan"), "modules[m].joint: rated_torque", "finite"),
     "zero-size box": (("size_per_length = [0, 0, 1]", "size_per_length = [0, 0, 0]"), "attachments[a].boxes[0]: size",
                       "every edge must be > 0 m or grow with size_per_length; edge z is 0"),
+    # Ids are joined with '/' and '@' (expanded connections, ends): names may not hold them.
+    "slash in a module id": (('id = "m"', 'id = "m/2"'), "id", "without '/' or '@'"),
+    "at in a connection id": (('id = "c"', 'id = "c@top"'), "connections[c@top]: id", "without '/' or '@'"),
+    "slash in a mount name": (("mounts = { top =", 'mounts = { "to/p" ='), "to/p", "without '/' or '@'"),
+    "at in a placement name": (("{ quarter_turns = [1, 0, 0] }]", '{ quarter_turns = [1, 0, 0], name = "p@1" }]'),
+                               "connections[c].next[1]: name", "without '/' or '@'"),
 }
 
 
