@@ -6,14 +6,14 @@ times, in milliseconds:
 - derive:         ``Grammar.random`` and ``derive`` (the assembly graph);
 - chain:          ``Assembly.chain()`` (the serial chain the solver uses);
 - overlap:        ``check_overlaps`` (every pair of part boxes);
-- urdf_string:    the URDF written directly (the search's fast path);
 - xacro_document: the ``.urdf.xacro`` document of part macros;
 - expand_xacro:   its expansion to URDF with the xacro package;
 - instructions:   ``assembly_instructions`` from the document (not part of the totals).
 
 The table gives medians per step; ``total`` is the median over repetitions of
-derive + chain + overlap + urdf_string, ``with xacro`` the same with xacro_document +
-expand_xacro in place of urdf_string. Run from the repository root:
+derive + chain + overlap (what the search does per candidate), ``with xacro`` the same plus
+xacro_document + expand_xacro (the URDF: one writer, done only for designs written out). Run
+from the repository root:
 
     .venv/bin/python benchmarks/grammar.py [--reps N] [--seed S]
 """
@@ -37,11 +37,10 @@ from grammar import (  # noqa: E402
     expand_xacro,
     load_catalog,
     resolve_catalog_path,
-    urdf_string,
     xacro_document,
 )
 
-STEPS = ("derive", "chain", "overlap", "urdf_string", "xacro_document", "expand_xacro", "instructions")
+STEPS = ("derive", "chain", "overlap", "xacro_document", "expand_xacro", "instructions")
 CATALOGS = ("actuator_module", "general")
 JOINTS = (3, 6)
 PAYLOAD = 0.5  # [kg], so that the payload link is exported too
@@ -58,15 +57,13 @@ def one(grammar: Grammar, rng: np.random.Generator, joints: int) -> dict[str, fl
     t2 = clock()
     check_overlaps(assembly)
     t3 = clock()
-    urdf_string(assembly, PAYLOAD)
-    t4 = clock()
     document = xacro_document(assembly, PAYLOAD)
-    t5 = clock()
+    t4 = clock()
     expand_xacro(document)
-    t6 = clock()
+    t5 = clock()
     assembly_instructions(document)
-    t7 = clock()
-    for name, (a, b) in zip(STEPS, [(t0, t1), (t1, t2), (t2, t3), (t3, t4), (t4, t5), (t5, t6), (t6, t7)]):
+    t6 = clock()
+    for name, (a, b) in zip(STEPS, [(t0, t1), (t1, t2), (t2, t3), (t3, t4), (t4, t5), (t5, t6)]):
         t[name] = b - a
     return t
 
@@ -82,7 +79,7 @@ def run(reps: int, seed: int) -> list[tuple[str, int, dict[str, float], float, f
             samples = [one(grammar, rng, joints) for _ in range(reps)]
             ms = {k: 1e3 * float(np.median([s[k] for s in samples])) for k in STEPS}
             common = ("derive", "chain", "overlap")
-            total = 1e3 * float(np.median([sum(s[k] for k in common) + s["urdf_string"] for s in samples]))
+            total = 1e3 * float(np.median([sum(s[k] for k in common) for s in samples]))
             with_xacro = 1e3 * float(np.median([sum(s[k] for k in common) + s["xacro_document"] + s["expand_xacro"]
                                                 for s in samples]))
             rows.append((catalog, joints, ms, total, with_xacro))

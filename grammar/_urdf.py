@@ -1,6 +1,7 @@
-"""URDF of an assembly: written directly, or as a xacro document of part macros and its expansion.
+"""URDF of an assembly: a xacro document of part macros (:mod:`._xacro_macros`), and its expansion.
 
-Both paths write the same tree (the part templates are in :mod:`._xacro_macros`)::
+The one path from catalog to URDF (and to the assembly instructions, which read the same
+document); the URDF is the tree::
 
     world -> base -> module_1 -(joint_1)-> module_1_shaft -> attachment_1 -> module_2 -> ...
           ... -(joint_N)-> module_N_shaft -> attachment_N -> end_effector [-> payload]
@@ -33,13 +34,11 @@ from ._xacro_macros import (
     ZERO_INERTIAL,
     comment_text,
     fmt,
-    filled_fields,
     is_continuous,
     joint_xml,
     link_xml,
     macro_names,
     macro_xml,
-    part_xml,
     vec,
 )
 
@@ -114,17 +113,16 @@ def _instances(assembly: Assembly) -> list[_Instance]:
     return out
 
 
-def _head(assembly: Assembly, xacro_ns: bool) -> list[str]:
+def _head(assembly: Assembly) -> list[str]:
     d = assembly.derivation
     catalog = assembly.grammar.catalog
     lengths = ", ".join("-" if v is None else f"{v:.6g}" for v in d.lengths)
-    ns = f' xmlns:xacro="{_XACRO_NS}"' if xacro_ns else ""
     robot = re.sub(r"[^\w.-]", "_", f"{catalog.name}_{d.joints}dof")
     return [
         '<?xml version="1.0"?>',
         f"<!-- configurator assembly from catalog {comment_text(catalog.name)}: base {comment_text(d.base)}; "
         f"links {comment_text(', '.join(d.links))}; lengths [m] {lengths} -->",
-        f'<robot name="{robot}"{ns}>',
+        f'<robot name="{robot}" xmlns:xacro="{_XACRO_NS}">',
         *(f'  <material name="{k}"><color rgba="{rgba}"/></material>' for k, rgba in MATERIALS.items()),
         '  <link name="world"/>',
     ]
@@ -147,25 +145,6 @@ def _tool(assembly: Assembly, payload: float, step: int) -> list[str]:
     return lines
 
 
-def urdf_string(assembly: Assembly, payload: float = 0.0) -> str:
-    """The URDF of ``assembly`` with a ``payload`` [kg] at the end effector, without xacro.
-
-    The fast path for the search; the same links, joints, origins and inertials as
-    ``expand_xacro(xacro_document(assembly, payload))``.
-    """
-    lines = _head(assembly, xacro_ns=False)
-    instances = _instances(assembly)
-    for inst in instances:
-        inertial, boxes = filled_fields(inst.part, inst.length)
-        xyz, rpy = _origin(inst.T)
-        lines.append(f"  <!-- {inst.comment} -->")
-        lines.append(part_xml(inst.kind, inst.part, inertial, boxes, name=inst.name, parent=inst.parent,
-                              joint=inst.joint, xyz=xyz, rpy=rpy))
-    lines += _tool(assembly, payload, len(instances) + 1)
-    lines.append("</robot>")
-    return "\n".join(lines) + "\n"
-
-
 def xacro_document(assembly: Assembly, payload: float = 0.0) -> str:
     """A self-contained ``.urdf.xacro`` of ``assembly`` with a ``payload`` [kg] at the end effector.
 
@@ -181,7 +160,7 @@ def xacro_document(assembly: Assembly, payload: float = 0.0) -> str:
     """
     names = _macro_names(assembly.grammar.catalog)
     instances = _instances(assembly)
-    lines = _head(assembly, xacro_ns=True)
+    lines = _head(assembly)
     lines.append("  <!-- parts: one macro per catalog part used -->")
     seen: set[tuple[str, str]] = set()
     for inst in instances:
@@ -253,6 +232,12 @@ def _info(assembly: Assembly, inst: _Instance) -> dict[str, str]:
     info["mass_kg"] = _kept(inst.part, ("mass", length), lambda: fmt(inst.part.inertial(length).mass))
     # xacro evaluates call arguments: keep a "${" or "$(" in a catalog name literal.
     return {k: _DOLLARS.sub(r"$\1", v) if "$" in v else v for k, v in info.items()}
+
+
+def urdf_string(assembly: Assembly, payload: float = 0.0) -> str:
+    """The URDF of ``assembly`` with a ``payload`` [kg] at the end effector: its xacro document
+    expanded. There is one writer: every URDF the project makes comes from the xacro macros."""
+    return expand_xacro(xacro_document(assembly, payload))
 
 
 def expand_xacro(document: str) -> str:

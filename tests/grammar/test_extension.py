@@ -85,26 +85,27 @@ def test_the_new_bracket_is_in_the_urdf(extended: Path) -> None:
     xacro = "{http://www.ros.org/wiki/xacro}"
     assert [m.get("name") for m in root.iter(xacro + "macro")].count(NEW) == 1
     assert [c.get("name") for c in root if c.tag == xacro + NEW] == ["attachment_1", "attachment_2"]
-    direct, expanded = urdf_string(a, payload), expand_xacro(document)
-    assert f"attachment_1 ({NEW})" in direct  # the step comment names the part
+    expanded = expand_xacro(document)
+    assert expanded == urdf_string(a, payload)  # one writer
+    assert NEW in document.split("<!-- assembly:")[1]  # the step comments name the part
     assert "Attachment 2, straight, 200 mm" in expanded  # the macro's description comment
     chain = a.chain().with_payload(payload)
     q = np.array([0.3, -0.5])
-    for text in (direct, expanded):
-        links = {link.get("name"): link for link in ET.fromstring(text).findall("link")}
-        # Its three plates, and its mass from the catalog's density.
-        sizes = [b.get("size") for b in links["attachment_1"].findall("visual/geometry/box")]
-        assert sizes == ["0.07 0.005 0.23"] * 2 + ["0.07 0.08 0.005"]
-        assert float(links["attachment_1"].find("inertial/mass").get("value")) == pytest.approx(
-            1350.0 * (2 * 0.07 * 0.005 * 0.23 + 0.07 * 0.08 * 0.005), abs=1e-12)
-        model = pin.buildModelFromXML(text)
-        data = model.createData()
-        assert list(model.names)[1:] == ["joint_1", "joint_2"]
-        pin.framesForwardKinematics(model, data, q)
-        np.testing.assert_allclose(data.oMf[model.getFrameId("end_effector")].homogeneous, chain.T_world_ee(q),
-                                   atol=1e-9)
-        assert sum(i.mass for i in model.inertias) == pytest.approx(chain.total_mass, abs=1e-9)
-        np.testing.assert_allclose(pin.computeGeneralizedGravity(model, data, q), chain.gravity_torque(q), atol=1e-9)
+    text = expanded
+    links = {link.get("name"): link for link in ET.fromstring(text).findall("link")}
+    # Its three plates, and its mass from the catalog's density.
+    sizes = [b.get("size") for b in links["attachment_1"].findall("visual/geometry/box")]
+    assert sizes == ["0.07 0.005 0.23"] * 2 + ["0.07 0.08 0.005"]
+    assert float(links["attachment_1"].find("inertial/mass").get("value")) == pytest.approx(
+        1350.0 * (2 * 0.07 * 0.005 * 0.23 + 0.07 * 0.08 * 0.005), abs=1e-12)
+    model = pin.buildModelFromXML(text)
+    data = model.createData()
+    assert list(model.names)[1:] == ["joint_1", "joint_2"]
+    pin.framesForwardKinematics(model, data, q)
+    np.testing.assert_allclose(data.oMf[model.getFrameId("end_effector")].homogeneous, chain.T_world_ee(q),
+                               atol=1e-9)
+    assert sum(i.mass for i in model.inertias) == pytest.approx(chain.total_mass, abs=1e-9)
+    np.testing.assert_allclose(pin.computeGeneralizedGravity(model, data, q), chain.gravity_torque(q), atol=1e-9)
     # The end effector sits 200 mm out on the second bracket's face, as its `face` says.
     T = chain.T_world_ee(np.zeros(2)) @ np.linalg.inv(chain.joint_frames(np.zeros(2))[2])
     assert np.linalg.norm(T[:3, 3]) == pytest.approx(0.2)

@@ -105,36 +105,33 @@ def test_xacro_urdf_matches_the_chain_in_pinocchio(catalog: str, seed: int, join
 
 @quick
 @given(**design)
-def test_direct_urdf_equals_the_expanded_xacro(catalog: str, seed: int, joints: int,
-                                               base: tuple[float, float, float], payload: float) -> None:
+def test_urdf_limits_are_the_chains(catalog: str, seed: int, joints: int,
+                                   base: tuple[float, float, float], payload: float) -> None:
     a = assembly(catalog, seed, joints, base)
-    direct, expanded = urdf_string(a, payload), expand_xacro(xacro_document(a, payload))
-    assert_same_tree(urdf_tree(direct), urdf_tree(expanded))
-    q = random_q(a, seed)
-    m1 = check_pinocchio(direct, a, payload, q)
-    m2 = check_pinocchio(expanded, a, payload, q)
+    text = urdf_string(a, payload)
+    assert_same_tree(urdf_tree(text), urdf_tree(expand_xacro(xacro_document(a, payload))))  # one writer
+    m = check_pinocchio(text, a, payload, random_q(a, seed))
     chain = a.chain()
-    for m in (m1, m2):
-        np.testing.assert_array_equal(m.lowerPositionLimit, chain.lower)
-        np.testing.assert_array_equal(m.upperPositionLimit, chain.upper)
-        np.testing.assert_array_equal(m.effortLimit, [j.effort for j in chain.joints])
-        np.testing.assert_array_equal(m.velocityLimit, [VELOCITY_LIMIT] * a.joints)
+    np.testing.assert_array_equal(m.lowerPositionLimit, chain.lower)
+    np.testing.assert_array_equal(m.upperPositionLimit, chain.upper)
+    np.testing.assert_array_equal(m.effortLimit, [j.effort for j in chain.joints])
+    np.testing.assert_array_equal(m.velocityLimit, [VELOCITY_LIMIT] * a.joints)
 
 
 @settings(max_examples=15, deadline=None)
 @given(**design)
-def test_yourdfpy_reads_both_urdfs(catalog: str, seed: int, joints: int,
+def test_yourdfpy_reads_the_urdf(catalog: str, seed: int, joints: int,
                                    base: tuple[float, float, float], payload: float) -> None:
     a = assembly(catalog, seed, joints, base)
     chain = a.chain()
     q = random_q(a, seed)
-    for text in (urdf_string(a, payload), expand_xacro(xacro_document(a, payload))):
-        robot = yourdfpy.URDF.load(io.StringIO(text), load_meshes=False, build_collision_scene_graph=False)
-        assert robot.base_link == "world"
-        assert robot.actuated_joint_names == [f"joint_{i}" for i in range(1, joints + 1)]
-        robot.update_cfg(q)
-        np.testing.assert_allclose(robot.get_transform("end_effector", "world"), chain.T_world_ee(q), atol=TOL, rtol=0)
-        assert ("payload" in robot.link_map) == (payload > 0.0)
+    text = urdf_string(a, payload)
+    robot = yourdfpy.URDF.load(io.StringIO(text), load_meshes=False, build_collision_scene_graph=False)
+    assert robot.base_link == "world"
+    assert robot.actuated_joint_names == [f"joint_{i}" for i in range(1, joints + 1)]
+    robot.update_cfg(q)
+    np.testing.assert_allclose(robot.get_transform("end_effector", "world"), chain.T_world_ee(q), atol=TOL, rtol=0)
+    assert ("payload" in robot.link_map) == (payload > 0.0)
 
 
 @pytest.mark.parametrize("catalog", ["actuator_module", "general"])
