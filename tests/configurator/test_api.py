@@ -147,3 +147,24 @@ def test_an_installed_wheel_solves_from_another_folder(tmp_path: Path) -> None:
     names = zipfile.ZipFile(wheel).namelist()
     for init in list((ROOT / "configurator").rglob("__init__.py")) + list((ROOT / "grammar").rglob("__init__.py")):
         assert str(init.relative_to(ROOT)) in names, init
+
+
+def test_view_imports_only_what_viewing_needs(tmp_path: Path) -> None:
+    code = ("import sys\nfrom configurator.cli._cli import main\n"
+            f"status = main(['view', {str(tmp_path / 'absent')!r}])\n"
+            "heavy = sorted({m.split('.')[0] for m in sys.modules} & {'optuna', 'networkx', 'xacro', 'casadi', 'grammar', 'numpy'})\n"
+            "print(status, heavy)")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=_env_with_repo())
+    assert proc.stdout.strip() == "2 []", (proc.stdout, proc.stderr)
+    assert proc.stderr.count("\n") == 1 and "no such run folder" in proc.stderr
+
+
+def test_subpackages_import_in_pipeline_order_without_cycles() -> None:
+    """No module imports a module of a later pipeline stage (so there can be no cycle)."""
+    order = ["task", "kinematics", "evaluation", "search", "results", "recording", "cli"]
+    late = re.compile(r"^\s*from \.\.(\w+)\.", re.M)
+    for stage, name in enumerate(order):
+        for module in (ROOT / "configurator" / name).glob("*.py"):
+            for imported in late.findall(module.read_text()):
+                if imported in order:
+                    assert order.index(imported) <= stage, f"{module.relative_to(ROOT)} imports configurator.{imported}"
