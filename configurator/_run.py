@@ -119,22 +119,42 @@ class Run:
         ]
 
     def write(self, recording: bool = True) -> None:
-        """Write every output from the study: trials.csv, pareto.json, designs/, pareto.png and,
-        with ``recording``, candidates.rrd."""
+        """Write every output from the study, as one set: trials.csv, pareto.json, designs/,
+        pareto.png, the task copy (task.json, catalog.toml, run.json) and, with ``recording``,
+        candidates.rrd. The set is published at once; a kill while writing leaves the last one."""
         from grammar import Grammar, load_catalog
 
         from .results._results import write_outputs
+        from .results._swap import output_set
+        from .results._task_copy import write_task_copy
 
         grammar = Grammar(load_catalog(self.task.catalog_path))
-        write_outputs(self.path, self.task, grammar, self.study)
-        if recording:
-            from .recording._recording import record_run
+        study = self.study
+        with output_set(self.path) as folder:
+            write_outputs(folder, self.task, grammar, study)
+            write_task_copy(folder, self.task, self.storage)
+            if recording:
+                from .recording._recording import record_run
 
-            record_run(self.path, self.task, grammar, self.study)
+                record_run(folder, self.task, grammar, study)
 
 
-def open_run(run_dir: str | Path, task: Task, storage: str | None = None) -> Run:
-    """The run of ``task`` in ``run_dir`` (its study must exist)."""
+def open_run(run_dir: str | Path, task: Task | None = None, storage: str | None = None) -> Run:
+    """The run in ``run_dir`` (its study must exist).
+
+    Without ``task`` the run folder's own copy of it is used (written with the outputs), and its
+    storage unless ``storage`` is given: the folder alone is enough.
+    """
+    if task is None:
+        from .results._task_copy import read_task_copy
+
+        task, kept = read_task_copy(Path(run_dir))
+        if storage is None:
+            storage = kept
+    if storage is not None and ":***@" in storage:
+        from ._errors import ConfiguratorError
+
+        raise ConfiguratorError(f"{run_dir}: its study is in {storage}; give the URL with its password (--storage)")
     return Run(task, run_dir, storage)
 
 

@@ -30,6 +30,12 @@ def _solve(args: argparse.Namespace) -> int:
     return solve_command(args)
 
 
+def _report(args: argparse.Namespace) -> int:
+    from ._solve import report_command
+
+    return report_command(args)
+
+
 def _view(args: argparse.Namespace) -> int:
     import configurator as cf
 
@@ -62,7 +68,17 @@ def _parser() -> argparse.ArgumentParser:
     solve.add_argument("--quiet", action="store_true", help="no progress bar")
     solve.add_argument("--no-recording", action="store_true", help="do not write candidates.rrd")
     solve.add_argument("--spawn", action="store_true", help="also stream candidates to a live Rerun viewer")
+    solve.add_argument("--new", action="store_true",
+                       help="move the run folder's study aside (kept under another name) and start a new one")
+    solve.add_argument("--debug", action="store_true", help="a traceback instead of one line when the search fails")
     solve.set_defaults(run=_solve)
+
+    report = sub.add_parser("report", help="write a run's outputs again from its study (no new trials)")
+    report.add_argument("run_dir", help="a run folder (it keeps a copy of its task)")
+    report.add_argument("--storage", help="the study's database URL, when the run used one with a password")
+    report.add_argument("--no-recording", action="store_true", help="do not write candidates.rrd")
+    report.add_argument("--quiet", action="store_true", help="no summary")
+    report.set_defaults(run=_report)
 
     view = sub.add_parser("view", help="open a run's recording in the Rerun viewer")
     view.add_argument("run_dir", help="a run folder holding candidates.rrd")

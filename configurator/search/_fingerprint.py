@@ -28,7 +28,8 @@ SPACE_VERSION = 1
 #: Bump when a candidate's evaluation changes its numbers (evaluation/, kinematics/).
 EVALUATION_VERSION = 1
 #: Task fields that do not change a trial's result (how long and with which randomness to search).
-NOT_RESULTS = frozenset({"name", "path", "catalog_path", "trials", "seed", "sampler"})
+NOT_RESULTS = frozenset({"name", "path", "catalog_path", "trials", "seed", "sampler",
+                         "document"})  # the tables as read: their content is in the other fields
 #: Study system attribute holding the fingerprint.
 ATTR_FINGERPRINT = "configurator:fingerprint"
 #: What the task file calls a Task field, for messages.

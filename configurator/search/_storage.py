@@ -257,3 +257,23 @@ def pid_alive(pid: int) -> bool:
         return True
     return stat.rsplit(")", 1)[-1].split()[0] != "Z"
 
+
+
+def move_study_aside(run_dir: Path, url: str | None, name: str) -> str | None:
+    """Keep the study named ``name`` under another name so a new run starts empty; returns where
+    it went (None when there was no study). A journal is renamed in its folder; a database
+    study is copied to ``<name>-<UTC time>`` and the original deleted."""
+    stamp = datetime.datetime.now(datetime.timezone.utc).strftime("%Y%m%dT%H%M%S")
+    if url is None:
+        journal = run_dir / JOURNAL_NAME
+        if not journal.exists():
+            return None
+        aside = journal.with_name(f"study-{stamp}.journal")
+        os.rename(journal, aside)
+        return str(aside)
+    storage = open_storage(run_dir, url)
+    if name not in {s.study_name for s in optuna.get_all_study_summaries(storage, include_best_trial=False)}:
+        return None
+    optuna.copy_study(from_study_name=name, from_storage=storage, to_storage=storage, to_study_name=f"{name}-{stamp}")
+    optuna.delete_study(study_name=name, storage=storage)
+    return f"study {name}-{stamp} in {describe_url(url)}"

@@ -173,11 +173,13 @@ def _owners(run_dir: Path, count: int, finished: int = 0, seconds: float = 120) 
     deadline = time.monotonic() + seconds
     while time.monotonic() < deadline:
         time.sleep(0.3)
-        if (run_dir / "study.journal").exists():
+        try:
             trials = _study(run_dir).get_trials(deepcopy=False)
-            pids = {t.system_attrs[ATTR_OWNER][1] for t in trials if ATTR_OWNER in t.system_attrs}
-            if len(pids) >= count and sum(t.state.is_finished() for t in trials) >= finished:
-                return pids
+        except KeyError:  # the study is not created yet
+            continue
+        pids = {t.system_attrs[ATTR_OWNER][1] for t in trials if ATTR_OWNER in t.system_attrs}
+        if len(pids) >= count and sum(t.state.is_finished() for t in trials) >= finished:
+            return pids
     raise AssertionError(f"{count} processes did not start trials in {seconds} s")
 
 
