@@ -1,7 +1,6 @@
 """A real PostgreSQL server for the tests, started by them, bound to 127.0.0.1 on a free port.
 
-The Debian binaries (``apt-get install postgresql``; .ci/run installs them) where present, else
-the ``pgserver`` wheel. PostgreSQL refuses to run as root: as root the server runs as the
+The Debian binaries (``apt-get install postgresql``; .ci/run installs them when missing). PostgreSQL refuses to run as root: as root the server runs as the
 ``postgres`` user (or ``nobody``) from a data folder it owns.
 """
 
@@ -69,7 +68,7 @@ def _run(user: str | None, argv: list[str], check: bool = True) -> subprocess.Co
 
 
 def start() -> Server:
-    """Start a throw-away server (Debian binaries, else pgserver); raises RuntimeError saying what is missing."""
+    """Start a throw-away server; raises RuntimeError saying what is missing."""
     bindir = _bindir()
     if bindir is None:
         return _start_pgserver()
@@ -117,9 +116,5 @@ def _wait(server: Server, seconds: float = 30.0) -> None:
 
 
 def _start_pgserver() -> Server:
-    try:
-        import pgserver  # noqa: F401
-    except ModuleNotFoundError:
-        raise RuntimeError("the PostgreSQL tests need a server: apt-get install postgresql (Debian), "
-                           "or pip install pgserver") from None
-    raise RuntimeError("pgserver fallback: not wired yet; install the Debian postgresql package")
+    raise RuntimeError("the PostgreSQL tests need a server's binaries: apt-get install postgresql (Debian; "
+                       ".ci/run does it when run as root)")

@@ -178,10 +178,15 @@ def _open_rdb(url: str) -> optuna.storages.BaseStorage:
         raise StorageError(f"--storage {shown}: not a database URL this SQLAlchemy knows ({_one_line(exc)}); "
                            "use e.g. postgresql://user@host/db or sqlite:///study.db") from None
     postgres = engine.dialect.name == "postgresql"
+    sqlite_file = engine.url.database if engine.dialect.name == "sqlite" and engine.url.database not in (None, "", ":memory:") else None
 
     @contextlib.contextmanager
     def lock() -> Iterator[None]:
-        if not postgres:
+        if sqlite_file is not None:  # one machine: a flock beside the database file
+            with _hold(FlockJournalLock(f"{sqlite_file}.flock")):
+                yield
+            return
+        if not postgres:  # other databases: schema creation unguarded, process numbers may race
             yield
             return
         with engine.connect() as conn:
