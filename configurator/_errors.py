@@ -22,3 +22,5 @@ class TaskError(ConfiguratorError):
 class RunFailed(ConfiguratorError):
     """The search stopped on an error that is not one candidate's own failure (a worker process
     died, a bug, the storage went away): one line, exit status 1; finished trials are kept."""
+
+    detail: str = ""  #: a traceback from the process that failed, when it was another one

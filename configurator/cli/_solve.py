@@ -117,6 +117,7 @@ def solve_command(args: argparse.Namespace) -> int:
         run.write(recording=not getattr(args, "no_recording", False))
     if failure is not None:
         if getattr(args, "debug", False):
+            print(getattr(failure, "detail", "") or "", end="", file=sys.stderr)
             raise failure
         kept = f"; the {len(run.trials())} finished trials are kept and written" if run is not None else ""
         what = str(failure) if isinstance(failure, RunFailed) else f"{type(failure).__name__}: {failure}"

@@ -239,5 +239,7 @@ def _run_search(task: Task, run_dir: Path, settings: SearchSettings, callbacks: 
         if p.exitcode != 0 and not errors:
             errors.append((f"exited with status {p.exitcode}", ""))
     if errors:
-        raise RunFailed(f"a worker process failed: {errors[0][0]}")
+        failed = RunFailed(f"a worker process failed: {errors[0][0]}")
+        failed.detail = errors[0][1]  # the worker's traceback, for --debug
+        raise failed
     return study

@@ -4,6 +4,7 @@ seeds never repeat, and only a candidate's own failure fails its trial."""
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import socket
@@ -204,7 +205,8 @@ def test_a_dead_worker_makes_the_run_fail_with_its_reason(tmp_path: Path) -> Non
     assert err.strip().splitlines()[-1] == "configurator: a worker process failed: exited with status -9", err
 
 
-def test_an_error_that_is_not_a_candidates_stops_the_run(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_an_error_that_is_not_a_candidates_stops_the_run(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                                          capsys: pytest.CaptureFixture) -> None:
     from configurator.search import _search
 
     calls = []
@@ -221,3 +223,10 @@ def test_an_error_that_is_not_a_candidates_stops_the_run(tmp_path: Path, monkeyp
     with pytest.raises(ZeroDivisionError, match="a bug"):
         run_search(task, tmp_path / "run", SearchSettings(sampler="random"))
     assert _states(_study(tmp_path / "run")) == {"COMPLETE": 2, "FAIL": 1}
+    # From the command line: one line, exit 1, the outputs of the finished trials written.
+    calls.clear()
+    out = tmp_path / "cli"
+    assert main(["solve", str(_task(tmp_path, trials=10)), "--out", str(out), "--quiet", "--no-recording"]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "the search stopped: ZeroDivisionError: a bug, not a candidate" in err, err
+    assert json.loads((out / "pareto.json").read_text())["trials"] == 3
