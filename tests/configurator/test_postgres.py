@@ -128,17 +128,21 @@ def test_kill_9_of_one_solve_then_resume(server: pgtest.Server, tmp_path: Path) 
     assert sum(t.system_attrs.get(ATTR_OWNER, [None, None])[1] == os.getpid() for t in after) == 3
 
 
-@pytest.mark.parametrize("problem", ["wrong password", "server down", "missing database"])
+@pytest.mark.parametrize("problem", ["wrong password", "server down", "missing database", "missing driver"])
 def test_connection_problems_are_one_line_and_write_nothing(server: pgtest.Server, tmp_path: Path,
                                                             capsys: pytest.CaptureFixture, problem: str) -> None:
     url = {"wrong password": server.url(password="wrong"),
            "server down": f"postgresql://postgres:x@127.0.0.1:{pgtest._free_port()}/postgres",
-           "missing database": server.url("no_such_database")}[problem]
+           "missing database": server.url("no_such_database"),
+           "missing driver": server.url().replace("postgresql://", "postgresql+pg8000://")}[problem]
     out = tmp_path / "out"
     assert main(["solve", str(_task(tmp_path)), "--storage", url, "--out", str(out), "--quiet"]) == 2
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and err.startswith("configurator: --storage postgresql://postgres:***@127.0.0.1"), err
+    assert err.count("\n") == 1 and err.startswith("configurator: --storage postgresql"), err
+    assert "://postgres:***@127.0.0.1" in err, err
     expected = {"wrong password": "password authentication failed", "server down": "Connection refused",
-                "missing database": 'database "no_such_database" does not exist'}[problem]
+                "missing database": 'database "no_such_database" does not exist',
+                "missing driver": "the database driver 'pg8000' is not installed; for postgresql:// install psycopg 3 "
+                                  "with pip install -e '.[postgres]'"}[problem]
     assert expected in err and "wrong" not in err.split("@")[0], err
     assert not out.exists()

@@ -161,9 +161,12 @@ def test_kill_9_during_the_search_loses_no_trial_and_blocks_nothing(tmp_path: Pa
     assert not _alive(worker)
     before = {t.number for t in _study(out).get_trials(deepcopy=False)
               if t.state == optuna.trial.TrialState.COMPLETE}
+    # The lock Optuna's default journal lock leaves behind when killed (older versions used it).
+    (out / "study.journal.lock").symlink_to(out / "study.journal")
     started = time.monotonic()
     assert main(["solve", str(task), "--out", str(out), "--quiet", "--no-recording", "--trials", "3"]) == 0
-    assert time.monotonic() - started < 30  # no stale lock to wait for
+    assert time.monotonic() - started < 25  # no stale lock waited for (Optuna's grace period is 30 s)
+    assert not (out / "study.journal.lock").is_symlink()
     after = _study(out).get_trials(deepcopy=False)
     assert before <= {t.number for t in after if t.state == optuna.trial.TrialState.COMPLETE}
     assert not [t for t in after if t.state == optuna.trial.TrialState.RUNNING]
