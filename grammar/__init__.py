@@ -24,6 +24,7 @@ from ._errors import CatalogError, DerivationError, GrammarError
 from ._grammar import END, START, Derivation, End, Grammar
 from ._instructions import assembly_instructions
 from ._overlap import Overlap, OverlapReport, check_overlaps
+from ._posture import AT_BASE, SURFACE, Environment, Obstacle, PostureCheck, base_underside
 from ._spatial import rotation_from_rpy
 from ._toml import Table, load_toml
 from ._urdf import expand_xacro, urdf_string, xacro_document
@@ -63,6 +64,12 @@ __all__ = [
     "SerialChain",
     "assembly_instructions",
     "check_overlaps",
+    "AT_BASE",
+    "SURFACE",
+    "Environment",
+    "Obstacle",
+    "PostureCheck",
+    "base_underside",
     "derive",
     "expand_xacro",
     "load_catalog",

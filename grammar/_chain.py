@@ -109,6 +109,23 @@ class SerialChain:
             frames.append(T)
         return frames
 
+    def body_poses_batch(self, Q: np.ndarray) -> np.ndarray:
+        """(P, bodies, 4, 4) ``T_world_body`` at ``P`` postures ``Q`` (P, N) [rad], vectorised."""
+        Q = np.asarray(Q, dtype=float).reshape(-1, self.dof)
+        P = Q.shape[0]
+        frames = [np.broadcast_to(self.T_world_base, (P, 4, 4))]
+        for i, joint in enumerate(self.joints):
+            k = np.asarray(joint.axis, dtype=float)
+            K = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+            s, c = np.sin(Q[:, i])[:, None, None], np.cos(Q[:, i])[:, None, None]
+            R = np.broadcast_to(np.eye(4), (P, 4, 4)).copy()
+            R[:, :3, :3] = np.eye(3) + s * K + (1.0 - c) * (K @ K)  # Rodrigues, as axis_rotation
+            frames.append(frames[-1] @ joint.T_parent_joint @ R)
+        stacked = np.stack(frames, axis=1)  # (P, N + 1, 4, 4)
+        which = np.array([b.joint for b in self.bodies], dtype=int)
+        T_joint_body = np.array([b.T_joint_body for b in self.bodies]).reshape(-1, 4, 4)
+        return stacked[:, which] @ T_joint_body[None]
+
     def T_world_ee(self, q: np.ndarray) -> np.ndarray:
         """End-effector pose at ``q`` [rad]."""
         return self.joint_frames(q)[-1] @ self.T_joint_ee

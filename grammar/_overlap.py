@@ -86,13 +86,15 @@ _I1, _I2, _J1, _J2 = (_I + 1) % 3, (_I + 2) % 3, (_J + 1) % 3, (_J + 2) % 3
 
 
 def obb_depths(
-    size_a: np.ndarray, T_a: np.ndarray, size_b: np.ndarray, T_b: np.ndarray
+    size_a: np.ndarray, T_a: np.ndarray, size_b: np.ndarray, T_b: np.ndarray, *, clip: bool = True
 ) -> np.ndarray:
     """Penetration depths [m] of ``P`` pairs of oriented boxes, 0 for separated or touching pairs.
 
     Args:
         size_a, size_b: (P, 3) edge lengths [m].
         T_a, T_b: (P, 4, 4) world poses of the box centres (box axes are the rotation columns).
+        clip: False keeps negative values: minus the widest gap over the 15 axes, a lower bound
+            of the separation (the separation itself is :func:`grammar._distance.box_distances`).
 
     Returns:
         (P,) the smallest projection overlap over the 15 separating axes, clipped at 0.
@@ -116,7 +118,7 @@ def obb_depths(
     norm = np.hypot(R_i1j, R_i2j)
     edge = np.where(norm > _PARALLEL, (reach - gap) / np.maximum(norm, _PARALLEL), np.inf)
     depth = np.minimum(np.minimum(face_a.min(axis=1), face_b.min(axis=1)), edge.min(axis=1))
-    return np.maximum(depth, 0.0)
+    return np.maximum(depth, 0.0) if clip else depth
 
 
 def check_overlaps(
@@ -133,55 +135,13 @@ def check_overlaps(
     Returns:
         the flagged pairs and their summed excess depth; see the module docstring for the rules.
     """
+    from ._posture import PostureCheck  # it builds on this module's rules and depths
+
     chain = assembly.chain() if chain is None else chain
     q = np.zeros(chain.dof) if q is None else np.asarray(q, dtype=float)
     if q.shape != (chain.dof,):
         raise ValueError(f"q must hold {chain.dof} joint angles [rad], got shape {q.shape}")
-    bodies = [(i, b) for i, b in enumerate(chain.bodies) if b.boxes and b.name in assembly.graph]
-    if len(bodies) < 2:
-        return OverlapReport()
-    names = [b.name for _, b in bodies]
-    allowance = _allowances(assembly, names)
-
-    # One row per box: its part (index into ``bodies``), size and world pose.
-    owner, sizes, T_body_box, body_of = [], [], [], []
-    for k, (i, body) in enumerate(bodies):
-        for size, T in body.boxes:
-            owner.append(k)
-            body_of.append(i)
-            sizes.append(size)
-            T_body_box.append(T)
-    owner_arr = np.array(owner)
-    size_arr = np.array(sizes, dtype=float)
-    T_world_body = np.array(chain.body_poses(q))
-    T_world_box = T_world_body[body_of] @ np.array(T_body_box)
-
-    # Box pairs of every checked part pair (owner[first] < owner[second], since boxes are
-    # listed part by part), with that pair's allowance.
-    first, second = _pairs(len(owner))
-    allowed = allowance[owner_arr[first], owner_arr[second]]
-    # World-axis bounding boxes first: a box lies inside its bounding box, so a pair's depth is
-    # at most the smallest overlap of their bounding boxes along x, y, z. Pairs that cannot
-    # exceed their allowance go without the exact test; at the zero posture, where every part
-    # is at right angles, that is nearly all of them.
-    half = (np.abs(T_world_box[:, :3, :3]) @ (0.5 * size_arr)[:, :, None])[:, :, 0]
-    centre = T_world_box[:, :3, 3]
-    bound = (half[first] + half[second] - np.abs(centre[second] - centre[first])).min(axis=1)
-    keep = bound > allowed + TOLERANCE  # False where allowed is NaN: joined parts
-    if not keep.any():
-        return OverlapReport()
-    first, second, allowed = first[keep], second[keep], allowed[keep]
-    depth = obb_depths(size_arr[first], T_world_box[first], size_arr[second], T_world_box[second])
-
-    # A part pair's depth is that of its deepest box pair.
-    flagged = depth > allowed + TOLERANCE
-    worst: dict[tuple[int, int], tuple[float, float]] = {}
-    for a, b, d, allow in zip(owner_arr[first[flagged]], owner_arr[second[flagged]], depth[flagged], allowed[flagged]):
-        key = (int(a), int(b))
-        if key not in worst or d > worst[key][0]:
-            worst[key] = (float(d), float(allow))
-    overlaps = tuple(Overlap(names[a], names[b], d, allow) for (a, b), (d, allow) in sorted(worst.items()))
-    return OverlapReport(overlaps, float(sum(o.excess for o in overlaps)))
+    return PostureCheck(assembly, chain).report(q)
 
 
 @lru_cache(maxsize=64)

@@ -20,7 +20,7 @@ import numpy as np
 
 from grammar import SerialChain
 
-from ..kinematics._ik import IKOptions, solve_ik
+from ..kinematics._ik import IKOptions, PostureCheckFn, solve_ik
 from ..task._target import Target
 
 #: How far from orthonormal a target rotation may be [-] (entries of R^T R - I).
@@ -42,6 +42,8 @@ class Evaluation:
             target without one.
         E_x: sum of ``error`` [m]. E_tau: sum of ||tau_i|| [N m].
         E_orientation: sum of the orientation errors that were asked for [rad].
+        collision: (T,) penetration beyond the allowances [m] at each chosen posture (0 when
+            collision-free or without a posture check).
     """
 
     ok: bool
@@ -54,6 +56,7 @@ class Evaluation:
     E_x: float
     E_tau: float
     E_orientation: float
+    collision: np.ndarray | None = None
 
     @property
     def reached(self) -> np.ndarray:
@@ -102,7 +105,7 @@ def _check(targets: list[Target]) -> tuple[list[Target], str]:
 
 
 def evaluate(chain: SerialChain, targets: Sequence[Target] | np.ndarray, payload: float | None = None,
-             options: IKOptions = IKOptions()) -> Evaluation:
+             options: IKOptions = IKOptions(), posture_check: PostureCheckFn | None = None) -> Evaluation:
     """Solve the IK of every target on ``chain`` and sum the errors and torques.
 
     Args:
@@ -110,6 +113,7 @@ def evaluate(chain: SerialChain, targets: Sequence[Target] | np.ndarray, payload
         targets: :class:`Target` list, or an (T, 3) array of positions in the world frame [m].
         payload: if given, a point mass [kg] at the end effector replacing the chain's payload.
         options: IK settings.
+        posture_check: postures -> penetration [m] (see :func:`configurator.kinematics._ik.solve_ik`).
     """
     try:
         targets = as_targets(targets)
@@ -126,7 +130,7 @@ def evaluate(chain: SerialChain, targets: Sequence[Target] | np.ndarray, payload
     if reason:
         return _failed(reason, T, n)
     try:
-        sol = solve_ik(chain, targets, options)
+        sol = solve_ik(chain, targets, options, posture_check)
     except Exception as exc:  # noqa: BLE001 - CasADi raises RuntimeError, numpy many kinds
         return _failed(f"IK raised {type(exc).__name__}: {exc}", T, n)
     values = (sol.q, sol.p_world_ee, sol.tau, sol.position_error, sol.orientation_error)
@@ -138,4 +142,4 @@ def evaluate(chain: SerialChain, targets: Sequence[Target] | np.ndarray, payload
     orientation = np.where(oriented, sol.orientation_error, np.nan)
     return Evaluation(True, "", sol.q, sol.p_world_ee, sol.position_error, sol.tau, orientation,
                       float(np.sum(sol.position_error)), float(np.sum(np.linalg.norm(sol.tau, axis=1))),
-                      float(np.sum(sol.orientation_error[oriented])))
+                      float(np.sum(sol.orientation_error[oriented])), sol.collision)

@@ -17,6 +17,11 @@ in :mod:`configurator._lm`, compiled once per joint count):
 3. **Choice** - per target, among all results within ``tolerance`` [m] of the smallest
    residual, the lowest ``||tau||`` wins (lexicographic: accuracy first, then torque). With
    ``torque_weight = 0`` (plain IK) the smallest residual wins and phase 2 is skipped.
+4. **Collisions** - given a ``posture_check`` (postures -> penetration beyond the allowances
+   [m], 0 when collision-free; built by the caller, the IK knows only the chain), the chosen
+   postures are checked; for a target whose posture collides, the choice of step 3 is made
+   again among its collision-free results only, and where none is free, the least penetrating
+   result is kept and its depth reported (``IKSolution.collision``).
 
 Reachability is the caller's business: judge it by the returned errors, never by a status.
 
@@ -32,6 +37,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import lru_cache
+from typing import Callable
 
 import numpy as np
 
@@ -86,6 +92,8 @@ class IKSolution:
         position_error: (T,) ||p_world_ee - position|| [m].
         orientation_error: (T,) angle [rad] to the target rotation or axis; 0 without one.
         tau: (T, N) static gravity torque [N m].
+        collision: (T,) penetration beyond the allowances [m] of the chosen posture; 0 when it
+            is collision-free or no posture check was given.
     """
 
     q: np.ndarray
@@ -94,6 +102,11 @@ class IKSolution:
     position_error: np.ndarray
     orientation_error: np.ndarray
     tau: np.ndarray
+    collision: np.ndarray | None = None
+
+
+#: postures (B, N) [rad] -> (B,) penetration beyond the allowances [m], exactly 0 when free.
+PostureCheckFn = Callable[[np.ndarray], np.ndarray]
 
 
 def start_postures(chain: SerialChain, starts: int, seed: int = 0) -> np.ndarray:
@@ -161,7 +174,8 @@ def _torque_candidates(rho: np.ndarray, q: np.ndarray, torque: np.ndarray, movab
     return np.sort(np.concatenate(picked))
 
 
-def solve_ik(chain: SerialChain, targets: list[Target], options: IKOptions = IKOptions()) -> IKSolution:
+def solve_ik(chain: SerialChain, targets: list[Target], options: IKOptions = IKOptions(),
+             posture_check: PostureCheckFn | None = None) -> IKSolution:
     """Postures for ``targets`` on ``chain`` (payload as the chain carries it), see the module docstring."""
     ref, oriented = _references(targets, options.orientation_weight)
     n, T, S = chain.dof, len(targets), options.oriented_starts if oriented else options.starts
@@ -203,10 +217,38 @@ def solve_ik(chain: SerialChain, targets: list[Target], options: IKOptions = IKO
             keep = reg["rho"] <= plain["rho"][picked] + options.tolerance
             pool = {key: np.concatenate([plain[key], reg[key][keep]]) for key in plain}
     chosen = _choose(pool, T, options.tolerance, regularise)
+    collision = np.zeros(T)
+    if posture_check is not None:
+        chosen, collision = _collision_free(pool, chosen, T, options.tolerance, regularise, posture_check)
     R = pool["R"][chosen].reshape(T, 3, 3).transpose(0, 2, 1)  # column-major in, rows out
     error = np.linalg.norm(pool["p"][chosen] - ref[0:3].T, axis=1)
     return IKSolution(pool["q"][chosen], pool["p"][chosen], R, error, _orientation_error(R, targets),
-                      pool["tau"][chosen])
+                      pool["tau"][chosen], collision)
+
+
+def _collision_free(pool: dict[str, np.ndarray], chosen: np.ndarray, T: int, tolerance: float, by_torque: bool,
+                    posture_check: PostureCheckFn) -> tuple[np.ndarray, np.ndarray]:
+    """Step 4 of the module docstring: (chosen pool indices, (T,) penetration [m] of each)."""
+    depth = np.asarray(posture_check(pool["q"][chosen]), dtype=float)
+    bad = np.flatnonzero(depth > 0.0)
+    if bad.size == 0:
+        return chosen, depth
+    # Only the results of the colliding targets are checked; the others keep their choice.
+    rows = np.flatnonzero(np.isin(pool["target"], bad))
+    depth_rows = np.asarray(posture_check(pool["q"][rows]), dtype=float)
+    free = {key: pool[key][rows] for key in ("rho", "target", "torque")}
+    free["rho"] = np.where(depth_rows > 0.0, np.inf, free["rho"])
+    again = rows[_choose(free, T, tolerance, by_torque)[bad]]
+    chosen, depth = chosen.copy(), depth.copy()
+    chosen[bad] = again
+    depth[bad] = 0.0
+    # Targets without a free result: the least penetrating one.
+    for k in bad:
+        mine = pool["target"][rows] == k
+        if not np.any(depth_rows[mine] == 0.0):
+            j = int(np.argmin(np.where(mine, depth_rows, np.inf)))
+            chosen[k], depth[k] = rows[j], depth_rows[j]
+    return chosen, depth
 
 
 def _choose(pool: dict[str, np.ndarray], T: int, tolerance: float, by_torque: bool) -> np.ndarray:

@@ -11,7 +11,8 @@ from pathlib import Path
 
 import numpy as np
 
-from grammar import Table, load_toml, resolve_catalog_path, rotation_from_rpy
+from grammar import AT_BASE, SURFACE, Environment, Obstacle, Table, load_toml, resolve_catalog_path, rotation_from_rpy
+from grammar._spatial import homogeneous
 
 from .._errors import TaskError
 from ._target import Target
@@ -36,6 +37,7 @@ class Task:
         within_rating: whether exceeding a module's rated torque makes a design infeasible.
         sampler: "tpe" (the paper's method, default), "nsga2" or "random".
         targets: the end-effector targets.
+        environment: the mounting surface and the obstacles around the robot.
     """
 
     name: str
@@ -49,13 +51,14 @@ class Task:
     within_rating: bool
     targets: tuple[Target, ...]
     sampler: str = "tpe"
+    environment: Environment = Environment()
 
 
 def load_task(path: str | Path) -> Task:
     """Read and validate a task file; raises :class:`TaskError` naming file, key and the rule."""
     path = Path(path)
     root = Table(load_toml(path, TaskError), str(path), "", TaskError)
-    root.allow_only(("name", "catalog", "description", "base", "search", "payload", "targets"))
+    root.allow_only(("name", "catalog", "description", "base", "search", "payload", "targets", "environment"))
     name = root.string("name")
     if "/" in name or name.startswith("."):
         raise root.fail("name", f"must be a plain folder name (no '/', not starting with '.'), got {name!r}")
@@ -92,8 +95,43 @@ def load_task(path: str | Path) -> Task:
     targets = tuple(_target(t) for t in root.tables("targets", id_key="name"))
     if not targets:
         raise root.fail("targets", "at least one [[targets]] entry with a position is required")
+    environment = _environment(root, base_ranges, targets)
     return Task(name, path, catalog_path, base_ranges, joint_counts, trials, seed, payload, within_rating, targets,
-                sampler)
+                sampler, environment)
+
+
+def _environment(root: Table, base_ranges: tuple[tuple[float, float], ...], targets: tuple[Target, ...]) -> Environment:
+    """``[environment]``: ``surface`` (true: at the base mount's underside, the default; false:
+    none; a number: a fixed height [m]) and ``[[environment.obstacles]]`` boxes."""
+    if not root.has("environment"):
+        env = root.table("environment", default={"surface": True})
+    else:
+        env = root.table("environment")
+    env.allow_only(("surface", "obstacles"))
+    value = env.data.get("surface", True)
+    highest = max(float(t.position[2]) for t in targets)
+    if isinstance(value, bool):
+        surface: float | str | None = AT_BASE if value else None
+        if value and base_ranges[2][0] > highest:
+            raise env.fail("surface", f"the surface under the base (z >= {base_ranges[2][0]:g} m, [base] z) lies above "
+                                      f"every target (highest z = {highest:g} m); lower the base or set surface = false")
+    else:
+        surface = env.check_number("surface", value)
+        if surface >= highest:
+            raise env.fail("surface", f"must lie below some target (highest z = {highest:g} m), got {surface:g}")
+    obstacles, seen = [], set()
+    for t in env.tables("obstacles", id_key="name"):
+        t.allow_only(("name", "size", "position", "rpy_deg"))
+        name = t.string("name")
+        if name in seen or name == SURFACE:
+            raise t.fail("name", f"obstacle names must be unique and not {SURFACE!r}, got {name!r} twice or reserved")
+        seen.add(name)
+        size = np.array(t.vector("size"))
+        if np.any(size <= 0.0):
+            raise t.fail("size", f"every edge length must be > 0 m, got {size.tolist()}")
+        rpy = np.radians(t.vector("rpy_deg", default=(0.0, 0.0, 0.0)))
+        obstacles.append(Obstacle(name, size, homogeneous(rotation_from_rpy(*rpy), t.vector("position"))))
+    return Environment(surface, tuple(obstacles))
 
 
 def _target(t: Table) -> Target:
