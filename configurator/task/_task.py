@@ -38,11 +38,8 @@ class Task:
         within_rating: whether exceeding a module's rated torque makes a design infeasible.
         sampler: "tpe" (the paper's method, default), "nsga2" or "random".
         targets: the end-effector targets.
-<<<<<<< HEAD
-        environment: the mounting surface and the obstacles around the robot.
-=======
         document: the task's tables as read or given (before validation turned them into fields).
->>>>>>> main
+        environment: the mounting surface and the obstacles around the robot.
     """
 
     name: str
@@ -56,10 +53,8 @@ class Task:
     within_rating: bool
     targets: tuple[Target, ...]
     sampler: str = "tpe"
-<<<<<<< HEAD
-    environment: Environment = Environment()
-=======
     document: dict[str, Any] | None = None  #: the tables as read (for a copy of the task)
+    environment: Environment = Environment()
 
     def with_overrides(self, **overrides: Any) -> "Task":
         """This task with ``trials``, ``seed``, ``joints`` or ``sampler`` replaced, validated."""
@@ -69,16 +64,11 @@ class Task:
     def from_dict(data: dict[str, Any], **kwargs: Any) -> "Task":
         """A task built in code from a task file's tables; see :func:`task_from_dict`."""
         return task_from_dict(data, **kwargs)
->>>>>>> main
 
 
 def load_task(path: str | Path) -> Task:
     """Read and validate a task file; raises :class:`TaskError` naming file, key and the rule."""
     path = Path(path)
-<<<<<<< HEAD
-    root = Table(load_toml(path, TaskError), str(path), "", TaskError)
-    root.allow_only(("name", "catalog", "description", "base", "search", "payload", "targets", "environment"))
-=======
     return task_from_dict(load_toml(path, TaskError), source=path)
 
 
@@ -96,8 +86,7 @@ def task_from_dict(data: dict[str, Any], *, source: str | Path = "<task>", relat
     if relative_to is None:
         relative_to = path.parent if path.suffix == ".toml" else Path.cwd()
     root = Table(data, str(source), "", TaskError)
-    root.allow_only(("name", "catalog", "description", "base", "search", "payload", "targets"))
->>>>>>> main
+    root.allow_only(("name", "catalog", "description", "base", "search", "payload", "targets", "environment"))
     name = root.string("name")
     if "/" in name or name.startswith("."):
         raise root.fail("name", f"must be a plain folder name (no '/', not starting with '.'), got {name!r}")
@@ -136,8 +125,7 @@ def task_from_dict(data: dict[str, Any], *, source: str | Path = "<task>", relat
         raise root.fail("targets", "at least one [[targets]] entry with a position is required")
     environment = _environment(root, base_ranges, targets)
     return Task(name, path, catalog_path, base_ranges, joint_counts, trials, seed, payload, within_rating, targets,
-<<<<<<< HEAD
-                sampler, environment)
+                sampler, data, environment)
 
 
 def _environment(root: Table, base_ranges: tuple[tuple[float, float], ...], targets: tuple[Target, ...]) -> Environment:
@@ -172,9 +160,6 @@ def _environment(root: Table, base_ranges: tuple[tuple[float, float], ...], targ
         rpy = np.radians(t.vector("rpy_deg", default=(0.0, 0.0, 0.0)))
         obstacles.append(Obstacle(name, size, homogeneous(rotation_from_rpy(*rpy), t.vector("position"))))
     return Environment(surface, tuple(obstacles))
-=======
-                sampler, data)
->>>>>>> main
 
 
 def _target(t: Table) -> Target:
