@@ -141,17 +141,22 @@ class PostureCheck:
         fixed = np.broadcast_to(self._T_obstacles[None], (moving.shape[0],) + self._T_obstacles.shape)
         return np.concatenate([moving, fixed], axis=1)
 
+    def _bounds(self, W: np.ndarray) -> np.ndarray:
+        """(P, pairs) overlap [m] of the world-axis bounding boxes along their least axis: at
+        least the pair's depth, and minus it at most the pair's separation."""
+        half = (np.abs(W[:, :, :3, :3]) @ (0.5 * self._size)[None, :, :, None])[..., 0]
+        centre = W[:, :, :3, 3]
+        f, s = self._first, self._second
+        return (half[:, f] + half[:, s] - np.abs(centre[:, s] - centre[:, f])).min(axis=2)
+
     def _pair_depths(self, W: np.ndarray) -> np.ndarray:
         """(P, pairs) depths [m]; 0 where the world-axis bounds already show depth <= allowed."""
         P, K = W.shape[0], self._first.size
         out = np.zeros((P, K))
         if K == 0:
             return out
-        half = (np.abs(W[:, :, :3, :3]) @ (0.5 * self._size)[None, :, :, None])[..., 0]
-        centre = W[:, :, :3, 3]
         f, s = self._first, self._second
-        bound = (half[:, f] + half[:, s] - np.abs(centre[:, s] - centre[:, f])).min(axis=2)
-        keep = bound > self._allowed[None] + TOLERANCE
+        keep = self._bounds(W) > self._allowed[None] + TOLERANCE
         if keep.any():
             p, k = np.nonzero(keep)
             out[p, k] = obb_depths(self._size[f[k]], W[p, f[k]], self._size[s[k]], W[p, s[k]])
@@ -206,21 +211,25 @@ class PostureCheck:
         K = self._first.size
         if K == 0:
             return best
-        f, s = np.tile(self._first, P), np.tile(self._second, P)
-        p = np.repeat(np.arange(P), K)
-        allowed = np.tile(self._allowed, P)
-        sat = obb_depths(self._size[f], W[p, f], self._size[s], W[p, s], clip=False)
+        # Bounds first, exact values only where they can decide the minimum: a pair's signed
+        # distance + allowance lies between ``allowed - bound`` (bounding boxes) and the distance
+        # from its first box's centre to its second box + allowed.
+        f, s = self._first, self._second
+        lower = self._allowed[None] - self._bounds(W)
+        p_all = np.repeat(np.arange(P), K)
+        upper = (point_box_distances(W[p_all, np.tile(f, P), :3, 3], self._size[np.tile(s, P)],
+                                     W[p_all, np.tile(s, P)]).reshape(P, K) + self._allowed[None])
+        least = np.minimum(best, upper.min(axis=1))
+        p, k = np.nonzero(lower <= least[:, None])
+        allowed = self._allowed[k]
+        sat = obb_depths(self._size[f[k]], W[p, f[k]], self._size[s[k]], W[p, s[k]], clip=False)
         apart = sat <= 0.0
-        # Upper bounds: exact where overlapping; where apart, the distance from one centre to the
-        # other box. Only pairs whose lower bound (the widest axis gap) is below the least upper
-        # bound of their posture can hold the minimum: those get the exact distance.
-        upper = np.where(apart, point_box_distances(W[p, f, :3, 3], self._size[s], W[p, s]), -sat) + allowed
-        least = best.copy()
-        np.minimum.at(least, p, upper)
-        need = np.flatnonzero(apart & (-sat + allowed <= least[p]))
-        value = np.where(apart, np.inf, -sat + allowed)
+        value = np.where(apart, np.inf, allowed - sat)
+        np.minimum.at(least, p, value)
+        # Where apart, the widest axis gap is a lower bound too.
+        need = np.flatnonzero(apart & (allowed - sat <= least[p]))
         if need.size:
-            value[need] = box_distances(self._size[f[need]], W[p[need], f[need]], self._size[s[need]],
-                                        W[p[need], s[need]]) + allowed[need]
+            pn, kn = p[need], k[need]
+            value[need] = box_distances(self._size[f[kn]], W[pn, f[kn]], self._size[s[kn]], W[pn, s[kn]]) + allowed[need]
         np.minimum.at(best, p, value)
         return best

@@ -30,6 +30,12 @@ def _solve(args: argparse.Namespace) -> int:
     return solve_command(args)
 
 
+def _verify(args: argparse.Namespace) -> int:
+    from ..verify._verify import verify_command
+
+    return verify_command(args)
+
+
 def _view(args: argparse.Namespace) -> int:
     import configurator as cf
 
@@ -69,6 +75,10 @@ def _parser() -> argparse.ArgumentParser:
     view.add_argument("--web", action="store_true", help="serve the viewer's offline web build on localhost")
     view.add_argument("--port", type=int, default=9090, help="web viewer port (with --web)")
     view.set_defaults(run=_view)
+
+    verify = sub.add_parser("verify", help="re-derive a run's front from its URDFs (pinocchio, coal); exit 1 on a disagreement")
+    verify.add_argument("run_dir", help="a run folder holding pareto.json and designs/")
+    verify.set_defaults(run=_verify)
     return parser
 
 

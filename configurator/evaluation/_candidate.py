@@ -1,7 +1,10 @@
 """Evaluating one candidate design: derive, check overlaps, then IK and torque at every target.
 
-Overlapping designs never reach the IK: their objectives are placeholders and the overlap
-violation makes them infeasible. Any failure inside one candidate becomes a result with a reason.
+Designs whose parts overlap at the zero posture (with each other or with the task's
+environment) never reach the IK: their objectives are placeholders and the overlap violation
+makes them infeasible. The IK prefers collision-free postures (:func:`posture_check`); a
+target where no posture is free adds its least penetration to the violation. Any failure inside
+one candidate becomes a result with a reason.
 """
 
 from __future__ import annotations
@@ -11,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from grammar import Assembly, GrammarError, Grammar, check_overlaps, derive
+from grammar import Assembly, Environment, GrammarError, Grammar, PostureCheck, SerialChain, derive
 
 from ._design import Design
 from ..task._task import Task
@@ -30,6 +33,7 @@ class TargetResult:
     reached: tuple[float, ...]
     error: float
     torque: tuple[float, ...]
+    collisions: tuple[tuple[str, str, float], ...] = ()  #: (part, part/obstacle/"surface", depth [m]) at q
 
 
 @dataclass(frozen=True)
@@ -44,6 +48,9 @@ class CandidateResult:
             the design overlaps: the distances from the base to the targets, and 0).
         rating_excess: the largest |tau| above a joint's rated torque [N m]; <= 0 within rating.
         targets: per-target IK results (empty when the IK did not run).
+        clearance: least signed distance [m] over the target postures and every checked pair
+            (self and environment), plus the pair's allowance: negative is a penetration beyond
+            it; NaN when the IK did not run, inf when nothing can collide.
     """
 
     ok: bool
@@ -54,6 +61,7 @@ class CandidateResult:
     rating_excess: float
     targets: tuple[TargetResult, ...]
     reason: str = ""
+    clearance: float = float("nan")
 
     @property
     def feasible(self) -> bool:
@@ -73,14 +81,20 @@ class CandidateResult:
             "rating_excess": self.rating_excess,
             "targets": [t.__dict__ for t in self.targets],
             "reason": self.reason,
+            "clearance": self.clearance if np.isfinite(self.clearance) else None,
         }
 
     @classmethod
     def from_json(cls, data: dict[str, Any]) -> "CandidateResult":
-        targets = tuple(TargetResult(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in t.items()})
-                        for t in data["targets"])
+        def target(t: dict[str, Any]) -> TargetResult:
+            fields = {k: (tuple(v) if isinstance(v, list) else v) for k, v in t.items()}
+            fields["collisions"] = tuple(tuple(c) for c in t.get("collisions", ()))
+            return TargetResult(**fields)
+
+        clearance = data.get("clearance")
         return cls(data["ok"], data["violation"], tuple(tuple(o) for o in data["overlaps"]), data["e_x"],
-                   data["e_tau"], data["rating_excess"], targets, data.get("reason", ""))
+                   data["e_tau"], data["rating_excess"], tuple(target(t) for t in data["targets"]),
+                   data.get("reason", ""), float("nan") if clearance is None else float(clearance))
 
 
 def build(grammar: Grammar, design: Design) -> Assembly:
@@ -88,8 +102,18 @@ def build(grammar: Grammar, design: Design) -> Assembly:
     return derive(grammar, design.derivation, design.base_xyz)
 
 
-def evaluate_design(grammar: Grammar, task: Task, design: Design) -> CandidateResult:
-    """Evaluate one design for a task; never raises for a problem of the candidate itself."""
+def posture_check(assembly: Assembly, chain: SerialChain, environment: Environment | None) -> PostureCheck:
+    """The collision check of ``assembly`` (self and ``environment``) at batches of postures:
+    ``check.excess`` is what :func:`configurator.kinematics._ik.solve_ik` takes."""
+    return PostureCheck(assembly, chain, environment)
+
+
+def evaluate_design(grammar: Grammar, task: Task, design: Design, *, collisions: bool = True) -> CandidateResult:
+    """Evaluate one design for a task; never raises for a problem of the candidate itself.
+
+    ``collisions=False`` checks self-overlap at the zero posture only, as before the posture
+    check existed (the baseline of ``benchmarks/collision.py``).
+    """
     from ._evaluate import evaluate
 
     base = np.asarray(design.base_xyz)
@@ -99,14 +123,16 @@ def evaluate_design(grammar: Grammar, task: Task, design: Design) -> CandidateRe
     except GrammarError as exc:
         return CandidateResult(False, 0.0, (), placeholder, 0.0, 0.0, (), f"derivation: {exc}")
     chain = assembly.chain().with_payload(task.payload)
-    report = check_overlaps(assembly, chain=chain)
+    check = posture_check(assembly, chain, task.environment if collisions else None)
+    report = check.report(np.zeros(chain.dof))
     overlaps = tuple((o.part_a, o.part_b, float(o.depth)) for o in report.overlaps)
     if report.violation > 0.0:
         return CandidateResult(True, float(report.violation), overlaps, placeholder, 0.0, 0.0, ())
-    result = evaluate(chain, task.targets)
+    result = evaluate(chain, task.targets, posture_check=check.excess if collisions else None)
     if not result.ok:
         return CandidateResult(False, 0.0, (), placeholder, 0.0, 0.0, (), f"evaluation: {result.reason}")
     effort = np.array([j.effort for j in chain.joints])
+    depth = np.zeros(len(task.targets)) if result.collision is None else result.collision
     per_target = tuple(
         TargetResult(
             tuple(map(float, t.position)),
@@ -114,11 +140,19 @@ def evaluate_design(grammar: Grammar, task: Task, design: Design) -> CandidateRe
             tuple(map(float, result.position[k])),
             float(result.error[k]),
             tuple(map(float, result.tau[k])),
+            _collisions(check, result.q[k]) if depth[k] > 0.0 else (),
         )
         for k, t in enumerate(task.targets)
     )
     excess = float(np.max(np.abs(result.tau) - effort))
-    return CandidateResult(True, 0.0, (), _resolve(result.E_x), _resolve(result.E_tau), excess, per_target)
+    clearance = float(np.min(check.clearance(result.q))) if collisions else float("nan")
+    # Where no posture of a target is collision-free, its least penetration is the violation.
+    return CandidateResult(True, float(np.sum(depth)), (), _resolve(result.E_x), _resolve(result.E_tau), excess,
+                           per_target, clearance=clearance)
+
+
+def _collisions(check: PostureCheck, q: np.ndarray) -> tuple[tuple[str, str, float], ...]:
+    return tuple((o.part_a, o.part_b, float(o.depth)) for o in check.report(q).overlaps)
 
 
 def _resolve(value: float) -> float:

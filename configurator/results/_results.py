@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterable
 
+import numpy as np
 import optuna
 
 from grammar import Grammar, expand_xacro, xacro_document
@@ -90,7 +91,8 @@ def trials_csv(rows: list[TrialRecord]) -> str:
     names = sorted({k for r in rows for k in r.params})
     buffer = io.StringIO()
     writer = csv.writer(buffer, lineterminator="\n")
-    writer.writerow(["number", "state", "joints", "e_x", "e_tau", "feasible", "violation", "within_rating", "reason", *[f"param_{k}" for k in names]])
+    writer.writerow(["number", "state", "joints", "e_x", "e_tau", "feasible", "violation", "within_rating", "reason",
+                     "clearance", *[f"param_{k}" for k in names]])
     for r in rows:
         res = r.result
         writer.writerow([
@@ -99,6 +101,7 @@ def trials_csv(rows: list[TrialRecord]) -> str:
             r.feasible, "" if res is None else repr(res.violation),
             "" if res is None or not res.targets else res.within_rating,
             "" if res is None else res.reason,
+            "" if res is None or res.clearance != res.clearance else repr(res.clearance),  # NaN: no IK
             *[r.params.get(k, "") for k in names],
         ])
     return buffer.getvalue()
@@ -129,6 +132,7 @@ def pareto_json(run_dir: Path, task: Task, grammar: Grammar, rows: list[TrialRec
             "e_tau": res.e_tau,
             "overall": overall,
             "within_rating": res.within_rating,
+            **_collision_json(task, grammar, record),
             **_design_files(run_dir, task, grammar, record),
             "design": record.design.to_json(),
             "targets": [
@@ -137,7 +141,27 @@ def pareto_json(run_dir: Path, task: Task, grammar: Grammar, rows: list[TrialRec
                 for t in res.targets
             ],
         })
-    return {"task": task.name, "catalog": str(grammar.catalog.path), "trials": len(rows), "designs": designs}
+    return {"task": task.name, "catalog": str(grammar.catalog.path), "trials": len(rows),
+            "joint_overlap": float(grammar.catalog.joint_overlap), "environment": _environment_json(task),
+            "designs": designs}
+
+
+def _collision_json(task: Task, grammar: Grammar, record: TrialRecord) -> dict[str, Any]:
+    """A design's clearance [m] (null when nothing can collide) and the height [m] of its
+    mounting surface (null without one), for ``configurator verify``."""
+    clearance = record.result.clearance
+    surface = task.environment.surface_height(build(grammar, record.design).chain())
+    return {"clearance": clearance if clearance == clearance and abs(clearance) != float("inf") else None,
+            "surface_z": surface}
+
+
+def _environment_json(task: Task) -> dict[str, Any]:
+    """The task's environment: the surface rule and each obstacle's size [m] and world pose."""
+    env = task.environment
+    return {"surface": env.surface,
+            "obstacles": [{"name": o.name, "size": [float(v) for v in o.size],
+                           "position": [float(v) for v in o.T_world_box[:3, 3]],
+                           "rotation": np.asarray(o.T_world_box[:3, :3], float).tolist()} for o in env.obstacles]}
 
 
 def write_outputs(run_dir: Path, task: Task, grammar: Grammar, study: optuna.Study) -> dict[str, Any]:
