@@ -1,0 +1,116 @@
+"""`configurator verify`: passes on a run as written, fails on every kind of doctored run."""
+
+from __future__ import annotations
+
+import json
+import re
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from configurator.cli._cli import main
+from configurator.evaluation._candidate import build, posture_check
+from configurator.evaluation._design import Design
+from configurator.task._task import load_task
+from grammar import Grammar, load_catalog
+
+ROOT = Path(__file__).resolve().parents[2]
+TASK = ROOT / "examples" / "lighting.toml"
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("verify") / "run"
+    assert main(["solve", str(TASK), "--trials", "25", "--out", str(out), "--no-recording", "--quiet"]) == 0
+    assert json.loads((out / "pareto.json").read_text())["designs"]
+    return out
+
+
+@pytest.fixture
+def copy(run: Path, tmp_path: Path) -> Path:
+    return Path(shutil.copytree(run, tmp_path / "run"))
+
+
+def _verify(run_dir: Path, capsys: pytest.CaptureFixture) -> tuple[int, str]:
+    code = main(["verify", str(run_dir)])
+    return code, capsys.readouterr().out
+
+
+def _edit(run_dir: Path, change) -> None:
+    path = run_dir / "pareto.json"
+    front = json.loads(path.read_text())
+    change(front["designs"][0])
+    path.write_text(json.dumps(front))
+
+
+def test_verify_passes_on_a_run_as_written(run: Path, capsys: pytest.CaptureFixture) -> None:
+    code, out = _verify(run, capsys)
+    assert code == 0, out
+    assert out.count("\n") == 1 and "all agree" in out
+
+
+def test_verify_fails_on_a_moved_target(copy: Path, capsys: pytest.CaptureFixture) -> None:
+    _edit(copy, lambda d: d["targets"][0]["position"].__setitem__(0, d["targets"][0]["position"][0] + 0.01))
+    code, out = _verify(copy, capsys)
+    assert code == 1 and re.search(r"trial \d+: target 0: error", out), out
+
+
+def test_verify_fails_on_a_changed_torque(copy: Path, capsys: pytest.CaptureFixture) -> None:
+    _edit(copy, lambda d: d["targets"][1]["torque"].__setitem__("joint_1", d["targets"][1]["torque"]["joint_1"] + 1e-3))
+    code, out = _verify(copy, capsys)
+    assert code == 1 and "target 1: torque" in out, out
+
+
+def test_verify_fails_on_a_posture_that_collides(copy: Path, capsys: pytest.CaptureFixture) -> None:
+    # A posture that collides (found with the project's check), with reached, error, torque and
+    # the sums made consistent with it: only the collision is left to find.
+    front = json.loads((copy / "pareto.json").read_text())
+    d = front["designs"][0]
+    task = load_task(TASK)
+    design = Design.from_json(d["design"])
+    assembly = build(Grammar(load_catalog(task.catalog_path)), design)
+    chain = assembly.chain().with_payload(task.payload)
+    check = posture_check(assembly, chain, task.environment)
+    Q = np.random.default_rng(0).uniform(chain.lower, chain.upper, size=(400, chain.dof))
+    q = Q[np.argmax(check.excess(Q) > 1e-3)]
+    assert check.excess(q[None])[0] > 1e-3
+    model = pin.buildModelFromUrdf(str(copy / d["urdf"]))
+    data = model.createData()
+    t = d["targets"][0]
+    names = list(t["q"])
+    pin.framesForwardKinematics(model, data, q)
+    reached = data.oMf[model.getFrameId("end_effector")].translation
+    tau = pin.computeGeneralizedGravity(model, data, q)
+    old_error, old_tau = t["error"], float(np.linalg.norm(list(t["torque"].values())))
+    t.update(q=dict(zip(names, q.tolist())), reached=reached.tolist(), torque=dict(zip(names, tau.tolist())),
+             error=float(np.linalg.norm(reached - np.array(t["position"]))))
+    d["e_x"] += t["error"] - old_error
+    d["e_tau"] += float(np.linalg.norm(tau)) - old_tau
+    d["within_rating"] = d["within_rating"] and bool(np.all(np.abs(tau) <= model.effortLimit))
+    (copy / "pareto.json").write_text(json.dumps(front))
+    code, out = _verify(copy, capsys)
+    assert code == 1 and "target 0:" in out and "collide" in out, out
+    assert "reached" not in out and "torque" not in out and "e_x" not in out, out
+
+
+def test_verify_fails_on_a_urdf_with_a_longer_link(copy: Path, capsys: pytest.CaptureFixture) -> None:
+    d = json.loads((copy / "pareto.json").read_text())["designs"][0]
+    urdf = copy / d["urdf"]
+    text = urdf.read_text()
+    # The joint that carries module 2 on attachment 1: 5 cm further out along its origin.
+    pattern = r'(<joint name="attachment_1_to_module_2" type="fixed">.*?<origin rpy="[^"]*" xyz=")([^"]*)(")'
+    match = re.search(pattern, text, re.S)
+    assert match, "a 3-joint design has attachment_1_to_module_2"
+    xyz = np.array([float(v) for v in match.group(2).split()]) + np.array([0.0, 0.0, 0.05])
+    urdf.write_text(text[:match.start(2)] + " ".join(map(repr, xyz.tolist())) + text[match.end(2):])
+    code, out = _verify(copy, capsys)
+    assert code == 1 and "reached" in out, out
+
+
+def test_verify_of_a_folder_without_a_run_is_exit_2(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    assert main(["verify", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "pareto.json" in err
