@@ -144,6 +144,8 @@ def _environment(root: Table, base_ranges: tuple[tuple[float, float], ...], targ
             raise env.fail("surface", f"the surface under the base (z >= {base_ranges[2][0]:g} m, [base] z) lies above "
                                       f"every target (highest z = {highest:g} m); lower the base or set surface = false")
     else:
+        if not isinstance(value, (int, float)):
+            raise env.fail("surface", f"must be true (at the base), false (none) or a height [m], got {value!r}")
         surface = env.check_number("surface", value)
         if surface >= highest:
             raise env.fail("surface", f"must lie below some target (highest z = {highest:g} m), got {surface:g}")
