@@ -37,8 +37,9 @@ def _best(front: dict) -> dict:
     return min(front["designs"], key=lambda d: (d["e_x"], d["e_tau"]))
 
 
-def _side_view(ax, task, design: dict) -> None:
-    """Every box of the design at every target posture, projected on the x-z plane."""
+def _side_view(ax, task, design: dict, ghosts=()) -> None:
+    """Every box of the design at every target posture, projected on the x-z plane; ``ghosts``:
+    obstacles of another task, outlined."""
     grammar = Grammar(load_catalog(task.catalog_path))
     assembly = build(grammar, Design.from_json(design["design"]))
     chain = assembly.chain()
@@ -55,13 +56,23 @@ def _side_view(ax, task, design: dict) -> None:
         c = corners(o.size[None], o.T_world_box[None])[0]
         hull = _hull(c[:, [0, 2]])
         ax.fill(hull[:, 0], hull[:, 1], color="saddlebrown", alpha=0.8, label=o.name)
+    for o in ghosts:
+        hull = _hull(corners(o.size[None], o.T_world_box[None])[0][:, [0, 2]])
+        ax.plot(hull[:, 0], hull[:, 1], "--", c="saddlebrown", lw=1, label=f"{o.name} (shelf task)")
     if design.get("surface_z") is not None:
         ax.axhline(design["surface_z"], color="k", lw=1, label="surface")
     t = np.array([target.position for target in task.targets])
     ax.plot(t[:, 0], t[:, 2], "r+", ms=8, label="targets")
+    ax.set_xlim(-0.35, 0.5)
+    ax.set_ylim(-0.1, 0.5)
     ax.set_aspect("equal")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("z [m]")
+
+
+def _turn(o, a, b) -> float:
+    """z of (a - o) x (b - o): > 0 for a left turn."""
+    return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
 
 
 def _hull(points: np.ndarray) -> np.ndarray:
@@ -73,7 +84,7 @@ def _hull(points: np.ndarray) -> np.ndarray:
     def half(seq):
         out = []
         for p in seq:
-            while len(out) >= 2 and np.cross(np.subtract(out[-1], out[-2]), np.subtract(p, out[-2])) <= 0:
+            while len(out) >= 2 and _turn(out[-2], out[-1], p) <= 0:
                 out.pop()
             out.append(p)
         return out
@@ -120,7 +131,8 @@ def main() -> None:
     ax_front.grid(alpha=0.3)
     for ax, name in zip(ax_sides, TASKS):
         best = _best(fronts[name])
-        _side_view(ax, tasks[name], best)
+        ghosts = tasks["shelf"].environment.obstacles if name == "lighting" else ()
+        _side_view(ax, tasks[name], best, ghosts)
         ax.set_title(f"{name}: most accurate design (trial {best['trial']})", fontsize=9)
         ax.legend(fontsize=7, loc="upper left")
     fig.tight_layout()

@@ -87,6 +87,7 @@ class PostureCheck:
                  environment: Environment | None = None) -> None:
         chain = assembly.chain() if chain is None else chain
         self.chain = chain
+        self._last: tuple[bytes, np.ndarray] | None = None
         env = environment or Environment(surface=None)
         bodies = [(i, b) for i, b in enumerate(chain.bodies) if b.name in assembly.graph]
         names = [b.name for _, b in bodies]
@@ -135,11 +136,21 @@ class PostureCheck:
         self._surface_allowed = np.where(np.isfinite(to_base), to_base, 0.0)
 
     def _world(self, Q: np.ndarray) -> np.ndarray:
-        """(P, rows + obstacles, 4, 4) world poses of every box at postures ``Q`` (P, N) [rad]."""
+        """(P, rows + obstacles, 4, 4) world poses of every box at postures ``Q`` (P, N) [rad].
+
+        The last result is kept: the IK checks its chosen postures, then the clearance is taken
+        at the same postures."""
+        Q = np.ascontiguousarray(Q, dtype=float).reshape(-1, self.chain.dof)
+        key = Q.tobytes()
+        if self._last is not None and self._last[0] == key:
+            return self._last[1]
         T_world_body = self.chain.body_poses_batch(Q)
         moving = T_world_body[:, self._body] @ self._T_body_box[None]
         fixed = np.broadcast_to(self._T_obstacles[None], (moving.shape[0],) + self._T_obstacles.shape)
-        return np.concatenate([moving, fixed], axis=1)
+        W = np.concatenate([moving, fixed], axis=1)
+        W.flags.writeable = False
+        self._last = (key, W)
+        return W
 
     def _bounds(self, W: np.ndarray) -> np.ndarray:
         """(P, pairs) overlap [m] of the world-axis bounding boxes along their least axis: at

@@ -236,9 +236,10 @@ def _collision_free(pool: dict[str, np.ndarray], chosen: np.ndarray, T: int, tol
     # Only the results of the colliding targets are checked; the others keep their choice.
     rows = np.flatnonzero(np.isin(pool["target"], bad))
     depth_rows = np.asarray(posture_check(pool["q"][rows]), dtype=float)
-    free = {key: pool[key][rows] for key in ("rho", "target", "torque")}
-    free["rho"] = np.where(depth_rows > 0.0, np.inf, free["rho"])
-    again = rows[_choose(free, T, tolerance, by_torque)[bad]]
+    free = {key: pool[key] for key in ("target", "torque")}
+    free["rho"] = pool["rho"].copy()
+    free["rho"][rows[depth_rows > 0.0]] = np.inf
+    again = _choose(free, T, tolerance, by_torque)[bad]
     chosen, depth = chosen.copy(), depth.copy()
     chosen[bad] = again
     depth[bad] = 0.0

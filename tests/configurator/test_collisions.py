@@ -32,14 +32,15 @@ def test_the_ik_takes_the_elbow_the_obstacle_leaves_free() -> None:
     # elbow-left (link 1 along +y, q = (90, -90 deg)). A post on one elbow's link 1 picks the other.
     a = derive(grammar_of("general"), Derivation("axis_z0", (YAW, "link_px@origin"), (0.4, 0.4)))
     chain = a.chain()
-    target = [Target(np.array([0.4, 0.4, 0.0]))]
+    # A second target, first in the list, that no posture brings near the post: it keeps its choice.
+    target = [Target(np.array([0.7, -0.2, 0.0])), Target(np.array([0.4, 0.4, 0.0]))]
     for post, q1 in (((0.2, 0.0, 0.0), np.pi / 2), ((0.0, 0.2, 0.0), 0.0)):
         env = Environment(None, (Obstacle("post", np.full(3, 0.05), homogeneous(np.eye(3), post)),))
         check = PostureCheck(a, chain, env)
         sol = solve_ik(chain, target, posture_check=check.excess)
-        assert sol.position_error[0] < 1e-6
-        assert sol.q[0, 0] == pytest.approx(q1, abs=1e-4)
-        assert sol.collision[0] == 0.0 and check.excess(sol.q)[0] == 0.0
+        assert np.all(sol.position_error < 1e-6)
+        assert sol.q[1, 0] == pytest.approx(q1, abs=1e-4)
+        assert np.all(sol.collision == 0.0) and np.all(check.excess(sol.q) == 0.0)
         # Without the check the same arm is free to choose either: at least one start collides.
         assert np.max(check.excess(np.array([[0.0, np.pi / 2], [np.pi / 2, -np.pi / 2]]))) > 0.0
 
