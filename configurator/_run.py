@@ -97,7 +97,7 @@ class Run:
     def study(self) -> "optuna.Study":
         """The Optuna study (opened on first use)."""
         if self._study is None:
-            from .search._search import load_study
+            from .search._workers import load_study
 
             self._study = load_study(self.task, self.path, self.storage)
         return self._study
@@ -119,22 +119,42 @@ class Run:
         ]
 
     def write(self, recording: bool = True) -> None:
-        """Write every output from the study: trials.csv, pareto.json, designs/, pareto.png and,
-        with ``recording``, candidates.rrd."""
+        """Write every output from the study, as one set: trials.csv, pareto.json, designs/,
+        pareto.png, the task copy (task.json, catalog.toml, run.json) and, with ``recording``,
+        candidates.rrd. The set is published at once; a kill while writing leaves the last one."""
         from grammar import Grammar, load_catalog
 
         from .results._results import write_outputs
+        from .results._swap import output_set
+        from .results._task_copy import write_task_copy
 
         grammar = Grammar(load_catalog(self.task.catalog_path))
-        write_outputs(self.path, self.task, grammar, self.study)
-        if recording:
-            from .recording._recording import record_run
+        study = self.study
+        with output_set(self.path) as folder:
+            write_outputs(folder, self.task, grammar, study)
+            write_task_copy(folder, self.task, self.storage)
+            if recording:
+                from .recording._recording import record_run
 
-            record_run(self.path, self.task, grammar, self.study)
+                record_run(folder, self.task, grammar, study)
 
 
-def open_run(run_dir: str | Path, task: Task, storage: str | None = None) -> Run:
-    """The run of ``task`` in ``run_dir`` (its study must exist)."""
+def open_run(run_dir: str | Path, task: Task | None = None, storage: str | None = None) -> Run:
+    """The run in ``run_dir`` (its study must exist).
+
+    Without ``task`` the run folder's own copy of it is used (written with the outputs), and its
+    storage unless ``storage`` is given: the folder alone is enough.
+    """
+    if task is None:
+        from .results._task_copy import read_task_copy
+
+        task, kept = read_task_copy(Path(run_dir))
+        if storage is None:
+            storage = kept
+    if storage is not None and ":***@" in storage:
+        from ._errors import ConfiguratorError
+
+        raise ConfiguratorError(f"{run_dir}: its study is in {storage}; give the URL with its password (--storage)")
     return Run(task, run_dir, storage)
 
 
@@ -170,7 +190,7 @@ def solve(
         spawn_viewer: also stream each trial of this process to a native Rerun viewer while
             the search runs (started if none listens; a warning and no stream without a display).
     """
-    from .search._search import SearchSettings, run_search
+    from .search._workers import SearchSettings, run_search
 
     task = with_overrides(task, trials=trials, seed=seed, sampler=sampler, joints=joints)
     run_dir = Path(out) if out is not None else Path("runs") / task.name
@@ -178,7 +198,7 @@ def solve(
         from ._errors import ConfiguratorError
 
         raise ConfiguratorError(f"workers >= 1 must hold, got workers={workers}")
-    run_dir.mkdir(parents=True, exist_ok=True)
+    # No mkdir here: the run folder appears once the storage opened, so a database error leaves nothing.
     from .results._results import record_of
 
     def record_of_trial(trial: "optuna.trial.FrozenTrial") -> "TrialRecord":
@@ -187,9 +207,7 @@ def solve(
     callbacks = []
     if on_trial is not None:
         callbacks.append(lambda study, trial: on_trial(record_of_trial(trial)))
-    if stop is not None:
-        is_set = stop.is_set if isinstance(stop, threading.Event) else stop
-        callbacks.append(lambda study, trial: study.stop() if is_set() else None)
+    is_set = None if stop is None else stop.is_set if isinstance(stop, threading.Event) else stop
     live = None
     if spawn_viewer:
         from grammar import Grammar, load_catalog
@@ -202,7 +220,7 @@ def solve(
     settings = SearchSettings(storage=storage, workers=workers, sampler=task.sampler)
     run = Run(task, run_dir, storage)
     try:
-        run._study = run_search(task, run_dir, settings, callbacks=callbacks)
+        run._study = run_search(task, run_dir, settings, callbacks=callbacks, stop=is_set)
     finally:
         if live is not None:
             live.close()

@@ -22,7 +22,7 @@ from ._catalog import (
     Pose,
 )
 from ._spatial import is_proper_rotation, rotation_from_rpy
-from ._toml import Table, load_toml, unique_ids
+from ._toml import Table, check_name, load_toml, unique_ids
 
 _POSE_KEYS = ("xyz", "xyz_per_length", "rpy_deg", "quarter_turns", "matrix", "name")
 _PART_KEYS = ("id", "description", "boxes", "mass", "density", "com", "inertia")
@@ -129,12 +129,15 @@ def _boxes(t: Table) -> tuple[Box, ...]:
         b = Table(item, t.path, f"{t.entry}.boxes[{index}]", t.error)
         b.allow_only(("size", "xyz", "size_per_length", "xyz_per_length"))
         size = b.vector("size")
-        if min(size) < 0.0:
-            raise b.fail("size", f"edge lengths must be >= 0, got {list(size)}")
-        boxes.append(
-            Box(size, b.vector("xyz", (0.0, 0.0, 0.0)), b.vector("size_per_length", (0.0, 0.0, 0.0)),
-                b.vector("xyz_per_length", (0.0, 0.0, 0.0)))
-        )
+        growth = b.vector("size_per_length", (0.0, 0.0, 0.0))
+        if min(size) < 0.0 or min(growth) < 0.0:
+            raise b.fail("size", f"edge lengths must be >= 0, got size {list(size)}, size_per_length {list(growth)}")
+        # A box with no volume weighs nothing and collides with nothing: surely a typo.
+        flat = [axis for axis, (edge, grows) in zip("xyz", zip(size, growth)) if edge <= 0.0 and grows <= 0.0]
+        if flat:
+            raise b.fail("size", f"every edge must be > 0 m or grow with size_per_length; edge {', '.join(flat)} "
+                                 f"is 0 in size {list(size)}")
+        boxes.append(Box(size, b.vector("xyz", (0.0, 0.0, 0.0)), growth, b.vector("xyz_per_length", (0.0, 0.0, 0.0))))
     return tuple(boxes)
 
 
@@ -188,7 +191,7 @@ def _module(t: Table) -> Module:
     if not mounts_table.data:
         raise t.fail("mounts", "a module needs at least one mount for attachments")
     mounts = tuple(
-        (name, _pose(mounts_table.table(name, entry=f"{t.entry}.mounts.{name}")))
+        (check_name(mounts_table, name, name), _pose(mounts_table.table(name, entry=f"{t.entry}.mounts.{name}")))
         for name in mounts_table.data
     )
     return Module(**_part_fields(t), joint=spec, mounts=mounts)
@@ -226,7 +229,7 @@ def _connections(
     seen: set[str] = set()
     for t in root.tables("connections"):
         t.allow_only(("id", "attachment", "mounts", "next", "next_module", "description"))
-        ident = t.string("id")
+        ident = check_name(t, "id", t.string("id"))
         attachment = t.string("attachment")
         if attachment not in attachment_ids:
             raise t.fail("attachment", f"must name an attachment, one of {', '.join(attachment_ids)}; got {attachment!r}")
@@ -247,7 +250,7 @@ def _connections(
                 if cid in seen:
                     raise t.fail("id", f"duplicate connection id {cid!r}; ids must be unique")
                 seen.add(cid)
-                out.append(Connection(cid, attachment, mount, next_module, pose))
+                out.append(Connection(cid, attachment, mount, next_module, pose, name, ident))
     return tuple(out)
 
 
@@ -265,8 +268,9 @@ def _placements(t: Table, sets: dict[str, list[Table]]) -> list[tuple[str, Pose]
     out = []
     for k, item in enumerate(items):
         name = item.data.get("name", f"p{k}")
-        if not isinstance(name, str) or not name:
+        if not isinstance(name, str):
             raise item.fail("name", f"must be a non-empty string, got {name!r}")
+        check_name(item, "name", name)
         out.append((name, _pose(item)))
     if len({n for n, _ in out}) != len(out):
         raise t.fail("next", "placement names must be unique")
