@@ -30,7 +30,7 @@ import optuna  # noqa: E402
 
 from configurator.evaluation import _candidate  # noqa: E402
 from configurator.evaluation._design import Design  # noqa: E402
-from configurator.search import _search  # noqa: E402
+from configurator.search import _search, _workers  # noqa: E402
 from configurator.task._task import load_task  # noqa: E402
 from grammar import Grammar, load_catalog  # noqa: E402
 
@@ -41,7 +41,7 @@ def search_seconds(task, trials: int, collisions: bool) -> float:
     _search.evaluate_design = functools.partial(_candidate.evaluate_design, collisions=collisions)
     try:
         storage = optuna.storages.InMemoryStorage()
-        study = _search.create_study(task, storage, _search.make_sampler(task.sampler, task.seed))
+        study = _workers.create_study(task, storage, _search.make_sampler(task.sampler, task.seed))
         objective = _search.Objective(task, Grammar(load_catalog(task.catalog_path)))
         started = time.perf_counter()
         study.optimize(objective, n_trials=trials, catch=(Exception,))
