@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import csv
 import json
 import re
 import shutil
@@ -50,6 +51,13 @@ def test_verify_passes_on_a_run_as_written(run: Path, capsys: pytest.CaptureFixt
     code, out = _verify(run, capsys)
     assert code == 0, out
     assert out.count("\n") == 1 and "all agree" in out
+    # Every design and every trial whose IK ran carries a clearance [m]: room left, >= 0 here.
+    front = json.loads((run / "pareto.json").read_text())
+    assert all(d["clearance"] >= -1e-6 for d in front["designs"])
+    assert front["environment"]["surface"] == "base" and front["joint_overlap"] == 0.0
+    with open(run / "trials.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert all(float(r["clearance"]) >= -1e-6 for r in rows if r["feasible"] == "True")
 
 
 def test_verify_fails_on_a_moved_target(copy: Path, capsys: pytest.CaptureFixture) -> None:
