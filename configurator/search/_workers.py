@@ -189,7 +189,12 @@ def _run_search(task: Task, run_dir: Path, settings: SearchSettings, callbacks: 
     errors: list[tuple[str, str]] = []
 
     def forward(study: optuna.Study) -> None:
-        """Hand the workers' finished trials to the callbacks, from the main thread."""
+        """Hand the workers' finished trials to the callbacks, from the main thread; a worker
+        that died (killed: no message) stops the run."""
+        for p in helpers:
+            if p.exitcode not in (None, 0) and not errors:
+                errors.append((f"exited with status {p.exitcode}", ""))
+                stop_all.set()
         while True:
             try:
                 kind, *rest = events.get_nowait()
@@ -235,9 +240,6 @@ def _run_search(task: Task, run_dir: Path, settings: SearchSettings, callbacks: 
                 p.join(timeout=0.05)
         watching.set()
         forward(study)
-    for p in helpers:
-        if p.exitcode != 0 and not errors:
-            errors.append((f"exited with status {p.exitcode}", ""))
     if errors:
         failed = RunFailed(f"a worker process failed: {errors[0][0]}")
         failed.detail = errors[0][1]  # the worker's traceback, for --debug

@@ -205,7 +205,12 @@ def test_a_dead_worker_makes_the_run_fail_with_its_reason(tmp_path: Path) -> Non
     os.kill(worker, signal.SIGKILL)
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 1, err
-    assert err.strip().splitlines()[-1] == "configurator: a worker process failed: exited with status -9", err
+    last = err.strip().splitlines()[-1]
+    assert last.startswith("configurator: the search stopped: a worker process failed: exited with status -9; "
+                           "the "), err
+    # The main process stopped soon after (not at the end of its 200 trials) and wrote the outputs.
+    kept = json.loads((out / "pareto.json").read_text())["trials"]
+    assert f"the {kept} finished trials are kept and written" in last and kept < 200, err
 
 
 def test_an_error_that_is_not_a_candidates_stops_the_run(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
