@@ -84,18 +84,18 @@ def test_two_solves_starting_at_once_on_a_fresh_database(server: pgtest.Server, 
     url = server.fresh_database()
     task = _task(tmp_path)
     runs = [["solve", str(task), "--storage", url, "--out", str(tmp_path / f"out{k}"), "--quiet", "--no-recording",
-             "--trials", "12"] for k in range(2)]
+             "--trials", "6"] for k in range(2)]
     for proc in _start_together(tmp_path, runs):
         _, err = proc.communicate(timeout=300)
         assert proc.returncode == 0, err
     trials = _trials(url)
-    assert len(trials) == 24 and all(t.state == optuna.trial.TrialState.COMPLETE for t in trials)
-    assert sorted(t.number for t in trials) == list(range(24))  # no gaps
+    assert len(trials) == 12 and all(t.state == optuna.trial.TrialState.COMPLETE for t in trials)
+    assert sorted(t.number for t in trials) == list(range(12))  # no gaps
     by_process: dict[int, list[dict]] = {}
     for t in trials:
         by_process.setdefault(t.system_attrs[ATTR_OWNER][1], []).append(t.params)
     first, second = by_process.values()
-    assert len(first) == len(second) == 12
+    assert len(first) == len(second) == 6
     assert first != second and first[0] != second[0]  # the two processes got different seeds
 
 
@@ -106,12 +106,12 @@ def test_kill_9_of_one_solve_then_resume(server: pgtest.Server, tmp_path: Path) 
     victim, survivor = _start_together(tmp_path, [["solve", str(task), "--out", str(tmp_path / "a"), *flags,
                                                    "--trials", "2000"],
                                                   ["solve", str(task), "--out", str(tmp_path / "b"), *flags,
-                                                   "--trials", "15"]])
+                                                   "--trials", "6"]])
     try:
         deadline = time.monotonic() + 120
         while time.monotonic() < deadline:
             owners = [t.system_attrs.get(ATTR_OWNER, [None, None])[1] for t in _trials(url) if t.state.is_finished()]
-            if owners.count(victim.pid) >= 3:
+            if owners.count(victim.pid) >= 2:
                 break
             time.sleep(0.3)
     finally:

@@ -126,8 +126,7 @@ def test_only_dead_processes_trials_are_failed(tmp_path: Path) -> None:
 def test_a_cut_last_journal_line_is_dropped_with_a_warning(tmp_path: Path) -> None:
     out = tmp_path / "run"
     task = _task(tmp_path, trials=4)
-    # In a process of its own: a trial of this (live) test process would rightly never be failed.
-    assert _cli("solve", str(task), "--out", str(out), "--quiet", "--no-recording").wait() == 0
+    assert main(["solve", str(task), "--out", str(out), "--quiet", "--no-recording"]) == 0
     journal = out / "study.journal"
     lines = journal.read_bytes().splitlines(keepends=True)
     journal.write_bytes(b"".join(lines[:-1]) + lines[-1][: len(lines[-1]) // 2])
@@ -135,10 +134,9 @@ def test_a_cut_last_journal_line_is_dropped_with_a_warning(tmp_path: Path) -> No
         assert repair_journal(journal)
     assert journal.read_bytes() == b"".join(lines[:-1])
     assert not repair_journal(journal)
-    # The cut write was the last trial's end: that trial is RUNNING with a dead owner, then FAIL.
-    proc = subprocess.run([sys.executable, "-m", "configurator", "solve", str(task), "--out", str(out), "--quiet",
-                           "--no-recording", "--trials", "2"], cwd=ROOT, capture_output=True, text=True)
-    assert proc.returncode == 0, proc.stderr
+    # The cut write was the last trial's end: that trial is RUNNING, owned by a process with this
+    # process's id that runs no trial now (as after a restart), so the resume marks it FAIL.
+    assert main(["solve", str(task), "--out", str(out), "--quiet", "--no-recording", "--trials", "2"]) == 0
     states = _states(_study(out))
     assert sum(states.values()) == 6 and states.get("RUNNING", 0) == 0, states
 
