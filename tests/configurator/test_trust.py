@@ -126,8 +126,7 @@ def test_only_dead_processes_trials_are_failed(tmp_path: Path) -> None:
 def test_a_cut_last_journal_line_is_dropped_with_a_warning(tmp_path: Path) -> None:
     out = tmp_path / "run"
     task = _task(tmp_path, trials=4)
-    # In a process of its own: a trial of this (live) test process would rightly never be failed.
-    assert _cli("solve", str(task), "--out", str(out), "--quiet", "--no-recording").wait() == 0
+    assert main(["solve", str(task), "--out", str(out), "--quiet", "--no-recording"]) == 0
     journal = out / "study.journal"
     lines = journal.read_bytes().splitlines(keepends=True)
     journal.write_bytes(b"".join(lines[:-1]) + lines[-1][: len(lines[-1]) // 2])
@@ -135,10 +134,9 @@ def test_a_cut_last_journal_line_is_dropped_with_a_warning(tmp_path: Path) -> No
         assert repair_journal(journal)
     assert journal.read_bytes() == b"".join(lines[:-1])
     assert not repair_journal(journal)
-    # The cut write was the last trial's end: that trial is RUNNING with a dead owner, then FAIL.
-    proc = subprocess.run([sys.executable, "-m", "configurator", "solve", str(task), "--out", str(out), "--quiet",
-                           "--no-recording", "--trials", "2"], cwd=ROOT, capture_output=True, text=True)
-    assert proc.returncode == 0, proc.stderr
+    # The cut write was the last trial's end: that trial is RUNNING, owned by a process with this
+    # process's id that runs no trial now (as after a restart), so the resume marks it FAIL.
+    assert main(["solve", str(task), "--out", str(out), "--quiet", "--no-recording", "--trials", "2"]) == 0
     states = _states(_study(out))
     assert sum(states.values()) == 6 and states.get("RUNNING", 0) == 0, states
 
@@ -205,7 +203,12 @@ def test_a_dead_worker_makes_the_run_fail_with_its_reason(tmp_path: Path) -> Non
     os.kill(worker, signal.SIGKILL)
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 1, err
-    assert err.strip().splitlines()[-1] == "configurator: a worker process failed: exited with status -9", err
+    last = err.strip().splitlines()[-1]
+    assert last.startswith("configurator: the search stopped: a worker process failed: exited with status -9; "
+                           "the "), err
+    # The main process stopped soon after (not at the end of its 200 trials) and wrote the outputs.
+    kept = json.loads((out / "pareto.json").read_text())["trials"]
+    assert f"the {kept} finished trials are kept and written" in last and kept < 200, err
 
 
 def test_an_error_that_is_not_a_candidates_stops_the_run(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
@@ -233,3 +236,15 @@ def test_an_error_that_is_not_a_candidates_stops_the_run(tmp_path: Path, monkeyp
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "the search stopped: ZeroDivisionError: a bug, not a candidate" in err, err
     assert json.loads((out / "pareto.json").read_text())["trials"] == 3
+
+
+def test_the_summary_says_when_no_design_reaches_any_target(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    far = _task(tmp_path, trials=3, tx=5.0, name="far")
+    assert main(["solve", str(far), "--out", str(tmp_path / "far"), "--no-recording"]) == 0
+    out = capsys.readouterr().out
+    assert "No design reaches any target (to 1 mm; the best E_x is " in out, out
+    near = _task(tmp_path, trials=3)
+    assert main(["solve", str(near), "--out", str(tmp_path / "near"), "--no-recording"]) == 0
+    front = json.loads((tmp_path / "near" / "pareto.json").read_text())
+    reached = any(t["error"] < 1e-3 for d in front["designs"] for t in d["targets"])
+    assert ("No design reaches" in capsys.readouterr().out) == (not reached)
