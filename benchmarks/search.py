@@ -1,17 +1,32 @@
-"""Search speed and quality on examples/lighting.toml, against Optuna baselines in the same run.
+"""What ``configurator solve examples/lighting.toml`` costs, and where the time goes.
 
-Prints, for the project's search (multivariate grouped TPE) at the full budget: trials per
-second split into sampler time (everything but evaluation: sampling, storage) and evaluation
-time, next to Optuna's default ``TPESampler()``; the hypervolume at 250, 500 and 1000 trials of
-the project's search, ``RandomSampler`` and ``NSGAIISampler`` at equal budgets and seeds; and the
-share of a solve that writing the Rerun recording takes. The last line reads
-``search: <T> trials/s hv500 <H> random <R> nsga2 <N>``.
+Each search runs as the command a user types, ``python -m configurator solve TASK`` with the
+CLI's defaults (progress bar on, outputs and the Rerun recording written), in a subprocess. The
+split comes from the run's own study afterwards: per trial Optuna stamps when the trial was
+created (before the sampler draws its relative parameters) and when it was told; the trial
+carries its evaluation time (``eval_seconds``). So per trial
 
-The hypervolume is normalised: objectives are divided by a reference point, 1.1 x the nadir of
-the best front found by all samplers together in this run, so 1.0 would be a single design with
-zero error and zero torque.
+- sampler   = told - created - evaluation   (sampling; for ``tpe-plain`` also its per-attribute
+              journal writes, which ``study.optimize`` makes inside the trial);
+- between   = created(next) - told          (writing the trial, progress bar, reading back);
+- outputs   = process end - last told      (trials.csv, pareto.json, designs, plot, recording);
+
+and "outside" = sampler + between: everything a trial costs besides evaluating its candidate.
+The default search and ``tpe-plain`` (the search before issue 12: multivariate grouped
+TPESampler through ``study.optimize``) run at the full budget; random and NSGA-II at
+``HV_BUDGET`` trials for the hypervolume. The last line:
+
+    search: T trials/s overhead O growth G vs-plain P hv500 H random R nsga2 N
+
+T = trials / wall time of the default search's trial loop; O = outside / evaluation over its
+trials; G = outside per trial in trials 900-1000 / in trials 100-200; P = the default's outside
+per trial in trials 900-1000 / tpe-plain's; H, R, N the hypervolume of the first 500 trials of
+the default, random and NSGA-II (objectives divided by 1.1 x the nadir of the best front all
+runs found together, so 1.0 is a design with zero error and zero torque). Wall times depend on
+the machine's load: compare the ratios, measured in the same run.
 
     python benchmarks/search.py [--trials 1000] [--task examples/lighting.toml] [--seed 0]
+        [--samplers tpe,tpe-plain]
 """
 
 from __future__ import annotations
@@ -23,32 +38,55 @@ from pathlib import Path
 sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).resolve().parent]
 
 import argparse
+import os
+import subprocess
 import tempfile
 import time
 
 import numpy as np
+import optuna
 
 from configurator.results._pareto import hypervolume, non_dominated
-from configurator.results._results import records
-from configurator.search._search import ATTR_EVAL_SECONDS, SearchSettings, run_search
-from configurator.task._task import load_task, with_overrides
-from grammar import Grammar, load_catalog
 
 ROOT = Path(__file__).resolve().parent.parent
-CHECKPOINTS = (250, 500, 1000)
+HV_BUDGET = 500
 
 
-def run(task, sampler: str, workdir: Path) -> dict:
-    run_dir = workdir / sampler
-    run_dir.mkdir()
-    started = time.perf_counter()
-    study = run_search(task, run_dir, SearchSettings(sampler=sampler))
-    wall = time.perf_counter() - started
-    trials = study.get_trials(deepcopy=False)
-    evaluation = sum(t.user_attrs.get(ATTR_EVAL_SECONDS, 0.0) for t in trials)
-    rows = records(study)
-    points = [(r.number, r.result.e_x, r.result.e_tau) for r in rows if r.feasible]
-    return {"wall": wall, "eval": evaluation, "n": len(trials), "points": points, "study": study, "dir": run_dir}
+def solve(task: str, sampler: str, trials: int, seed: int, out: Path) -> dict:
+    """Run the CLI as a user would; return the per-trial split (module docstring)."""
+    command = [sys.executable, "-m", "configurator", "solve", task, "--trials", str(trials), "--seed", str(seed),
+               "--sampler", sampler, "--out", str(out)]
+    started = time.time()
+    # The progress bar writes to stderr: a pipe drained by the OS, as a terminal would be.
+    done = subprocess.run(command, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                          env={**os.environ, "COLUMNS": "120"})
+    ended = time.time()
+    if done.returncode != 0:
+        raise SystemExit(f"{' '.join(command)} failed: {done.stderr.strip().splitlines()[-1:]}")
+    storage = optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(str(out / "study.journal")))
+    (summary,) = optuna.get_all_study_summaries(storage)
+    study = optuna.load_study(study_name=summary.study_name, storage=storage)
+    rows = sorted(study.get_trials(deepcopy=False), key=lambda t: t.number)
+    created = np.array([t.datetime_start.timestamp() for t in rows])
+    told = np.array([t.datetime_complete.timestamp() for t in rows])
+    evaluation = np.array([t.user_attrs.get("eval_seconds", 0.0) for t in rows])
+    between = np.append(created[1:] - told[:-1], 0.0)
+    points = []
+    for t in rows:
+        r = t.user_attrs.get("result", {})
+        if t.state == optuna.trial.TrialState.COMPLETE and r.get("ok") and r.get("violation", 1) <= 0 \
+                and all(v <= 0 for v in t.constraints.values()):
+            points.append((t.number, r["e_x"], r["e_tau"]))
+    return {"wall": ended - started, "startup": created[0] - started, "loop": told[-1] - created[0],
+            "outputs": ended - told[-1], "eval": evaluation, "sampler": told - created - evaluation,
+            "between": between, "points": points, "n": len(rows)}
+
+
+def per_trial(r: dict, key: str, lo: int, hi: int) -> float:
+    """Mean seconds of ``key`` (or "outside") per trial over trials lo..hi-1."""
+    if key == "outside":
+        return per_trial(r, "sampler", lo, hi) + per_trial(r, "between", lo, hi)
+    return float(np.mean(r[key][lo:hi]))
 
 
 def main() -> None:
@@ -57,51 +95,38 @@ def main() -> None:
     parser.add_argument("--trials", type=int, default=1000)
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
-    task = with_overrides(load_task(args.task), trials=args.trials, seed=args.seed)
-    checkpoints = [c for c in CHECKPOINTS if c <= args.trials] or [args.trials]
-
+    budgets = {"tpe": args.trials, "tpe-plain": args.trials, "random": min(HV_BUDGET, args.trials),
+               "nsga2": min(HV_BUDGET, args.trials)}
     with tempfile.TemporaryDirectory() as tmp:
-        workdir = Path(tmp)
-        results = {s: run(task, s, workdir) for s in ("tpe", "tpe-default", "random", "nsga2")}
+        results = {s: solve(args.task, s, n, args.seed, Path(tmp) / s) for s, n in budgets.items()}
 
-        grammar = Grammar(load_catalog(task.catalog_path))
-        from configurator.recording._recording import record_run
-
-        started = time.perf_counter()
-        record_run(results["tpe"]["dir"], task, grammar, results["tpe"]["study"])
-        recording = time.perf_counter() - started
-
-    # Reference point: 1.1 x the nadir of the best front all samplers found together. The worst
-    # feasible point would sit metres away from any useful design and make every hypervolume ~1.
     every = np.array([(x, t) for r in results.values() for _, x, t in r["points"]])
-    best = every[non_dominated(every)]
-    ref = 1.1 * best.max(axis=0) + 1e-9
+    ref = 1.1 * every[non_dominated(every)].max(axis=0) + 1e-9
 
     def hv(sampler: str, budget: int) -> float:
         pts = [(x / ref[0], t / ref[1]) for n, x, t in results[sampler]["points"] if n < budget]
         return hypervolume(pts, (1.0, 1.0)) if pts else 0.0
 
-    print(f"task {Path(args.task).name}, {args.trials} trials, seed {args.seed}, reference point "
-          f"E_x {ref[0]:.3f} m, E_tau {ref[1]:.3f} N m")
-    print()
-    print(f"{'sampler':<28}{'trials/s':>10}{'ms/trial':>10}{'sampler ms':>12}{'eval ms':>10}")
-    labels = {"tpe": "project TPE (multivariate)", "tpe-default": "TPESampler() default",
-              "random": "RandomSampler", "nsga2": "NSGAIISampler"}
+    n = args.trials
+    early, late = (n // 10, n // 5), (n - n // 10, n)
+    print(f"task {Path(args.task).name}, seed {args.seed}; reference point E_x {ref[0]:.3f} m, E_tau {ref[1]:.3f} N m")
+    print(f"{'sampler':<11}{'trials':>7}{'wall s':>8}{'start s':>8}{'loop s':>8}{'out s':>7}"
+          f"{'eval ms':>9}{'sampler ms':>11}{'between ms':>11}{'outside ms':>11}{'early':>8}{'late':>8}")
     for s, r in results.items():
-        per = 1000 * r["wall"] / r["n"]
-        ev = 1000 * r["eval"] / r["n"]
-        print(f"{labels[s]:<28}{r['n'] / r['wall']:>10.1f}{per:>10.1f}{per - ev:>12.1f}{ev:>10.1f}")
-    print()
-    print(f"{'hypervolume':<28}" + "".join(f"{'@' + str(c):>10}" for c in checkpoints))
-    for s in results:
-        print(f"{labels[s]:<28}" + "".join(f"{hv(s, c):>10.3f}" for c in checkpoints))
-    print()
-    tpe = results["tpe"]
-    share = recording / (tpe["wall"] + recording)
-    print(f"recording: {recording:.2f} s for {tpe['n']} candidates, {100 * share:.1f}% of the solve")
-    h500 = min(500, args.trials)
-    print(f"search: {tpe['n'] / tpe['wall']:.1f} trials/s hv500 {hv('tpe', h500):.3f} "
-          f"random {hv('random', h500):.3f} nsga2 {hv('nsga2', h500):.3f}")
+        m = r["n"]
+        a, b = (m // 10, m // 5), (m - m // 10, m)
+        print(f"{s:<11}{m:>7}{r['wall']:>8.1f}{r['startup']:>8.1f}{r['loop']:>8.1f}{r['outputs']:>7.1f}"
+              f"{1e3 * per_trial(r, 'eval', 0, m):>9.1f}{1e3 * per_trial(r, 'sampler', 0, m):>11.1f}"
+              f"{1e3 * per_trial(r, 'between', 0, m):>11.1f}{1e3 * per_trial(r, 'outside', 0, m):>11.1f}"
+              f"{1e3 * per_trial(r, 'outside', *a):>8.1f}{1e3 * per_trial(r, 'outside', *b):>8.1f}")
+    print("(ms per trial; early/late: outside per trial in trials 10-20 % / 90-100 % of the budget)")
+    d, plain = results["tpe"], results["tpe-plain"]
+    overhead = per_trial(d, "outside", 0, n) / per_trial(d, "eval", 0, n)
+    growth = per_trial(d, "outside", *late) / per_trial(d, "outside", *early)
+    vs_plain = per_trial(d, "outside", *late) / per_trial(plain, "outside", *late)
+    h = min(HV_BUDGET, n)
+    print(f"search: {n / d['loop']:.1f} trials/s overhead {overhead:.2f} growth {growth:.2f} vs-plain {vs_plain:.2f} "
+          f"hv500 {hv('tpe', h):.3f} random {hv('random', h):.3f} nsga2 {hv('nsga2', h):.3f}")
 
 
 if __name__ == "__main__":

@@ -80,8 +80,9 @@ class Grammar:
                 if c.mount in mount_names:
                     self.graph.add_edge(module.id, c.next_module, key=c.id, kind="connection")
                     end_id = f"{c.attachment}@{c.mount}"
-                    if end_id not in ends:
-                        ends[end_id] = End(end_id, c.attachment, c.mount)
+                    ends.setdefault(end_id, End(end_id, c.attachment, c.mount))
+                    # Every module type with that mount may end on it, not only the first one seen.
+                    if not self.graph.has_edge(module.id, END, key=end_id):
                         self.graph.add_edge(module.id, END, key=end_id, kind="end")
         self._ends = ends
 

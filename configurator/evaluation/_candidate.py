@@ -6,7 +6,7 @@ violation makes them infeasible. Any failure inside one candidate becomes a resu
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -119,6 +119,38 @@ def evaluate_design(grammar: Grammar, task: Task, design: Design) -> CandidateRe
     )
     excess = float(np.max(np.abs(result.tau) - effort))
     return CandidateResult(True, 0.0, (), _resolve(result.E_x), _resolve(result.E_tau), excess, per_target)
+
+
+def refine_design(grammar: Grammar, task: Task, design: Design, weight: float) -> Design:
+    """The design with its base position and continuous lengths refined for the task's targets
+    (:mod:`configurator.kinematics._refine`, ``weight`` [m^2] its torque pull); the design itself
+    when it does not derive, overlaps, has orientation targets, or refined it would overlap."""
+    from ..kinematics._refine import refine_continuous
+
+    try:
+        assembly = build(grammar, design)
+    except GrammarError:
+        return design
+    chain = assembly.chain().with_payload(task.payload)
+    if check_overlaps(assembly, chain=chain).violation > 0.0 or any(
+            t.rotation is not None or t.axis is not None for t in task.targets):
+        return design
+    ranges = [None if v is None else grammar.attachment_of(link).length
+              for link, v in zip(design.derivation.links, design.derivation.lengths)]
+
+    def chain_at(lengths: tuple[float | None, ...], base: tuple[float, float, float]):
+        d = replace(design.derivation, lengths=lengths)
+        return build(grammar, Design(d, base)).chain().with_payload(task.payload)
+
+    base, lengths = refine_continuous(chain, chain_at, design.base_xyz, design.derivation.lengths, ranges,
+                                      np.array(task.base_ranges, dtype=float),
+                                      np.array([t.position for t in task.targets], dtype=float), weight)
+    refined = Design(replace(design.derivation, lengths=lengths), base)
+    try:
+        refined_assembly = build(grammar, refined)
+    except GrammarError:
+        return design
+    return design if check_overlaps(refined_assembly).violation > 0.0 else refined
 
 
 def _resolve(value: float) -> float:

@@ -18,14 +18,15 @@ import optuna
 
 from grammar import Grammar, load_catalog
 
-from ..evaluation._candidate import CandidateResult, evaluate_design
+from ..evaluation._candidate import CandidateResult, evaluate_design, refine_design
 from ..evaluation._design import Design
 from ._space import DesignSpace
 from ..task._task import Task
 from .._files import JOURNAL_NAME
 
 #: User attributes each trial carries (read back by results and recording).
-ATTR_DESIGN, ATTR_RESULT, ATTR_EVAL_SECONDS = "design", "result", "eval_seconds"
+#: ``design`` is the design as evaluated (refined); ``proposal`` the key of what the sampler proposed.
+ATTR_DESIGN, ATTR_RESULT, ATTR_EVAL_SECONDS, ATTR_PROPOSAL = "design", "result", "eval_seconds", "proposal"
 
 
 class CandidateFailed(Exception):
@@ -38,7 +39,22 @@ class SearchSettings:
 
     storage: str | None = None  # an Optuna RDB URL; None: a journal file in the run folder
     workers: int = 1
-    sampler: str = "tpe"  # "tpe" (the project's), "tpe-default", "random", "nsga2"
+    sampler: str = "tpe"  # one of SAMPLERS
+    #: Refine each candidate's base position and continuous lengths (kinematics._refine); None:
+    #: on for "tpe", off for the others (the searches they are compared as).
+    refine: bool | None = None
+    #: With refinement, whether TPE proposes the base position and lengths the refinement starts
+    #: from (True) or they start at the box centre and mid-range (False).
+    propose_continuous: bool = False
+
+    @property
+    def refines(self) -> bool:
+        return self.sampler == "tpe" if self.refine is None else self.refine
+
+
+#: "tpe" the project's (fits reused, one write a trial); "tpe-plain" the search before it
+#: (multivariate grouped TPESampler, study.optimize); "tpe-default" TPESampler(); baselines.
+SAMPLERS = ("tpe", "tpe-plain", "tpe-default", "random", "nsga2")
 
 
 def make_sampler(kind: str, seed: int) -> optuna.samplers.BaseSampler:
@@ -46,6 +62,10 @@ def make_sampler(kind: str, seed: int) -> optuna.samplers.BaseSampler:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
         if kind == "tpe":
+            from ._sampler import RefitTPE
+
+            return RefitTPE(seed=seed)
+        if kind == "tpe-plain":
             return optuna.samplers.TPESampler(seed=seed, multivariate=True, group=True)
         if kind == "tpe-default":
             return optuna.samplers.TPESampler(seed=seed)
@@ -53,7 +73,7 @@ def make_sampler(kind: str, seed: int) -> optuna.samplers.BaseSampler:
             return optuna.samplers.RandomSampler(seed=seed)
         if kind == "nsga2":
             return optuna.samplers.NSGAIISampler(seed=seed)
-    raise ValueError(f"sampler must be one of tpe, tpe-default, random, nsga2; got {kind!r}")
+    raise ValueError(f"sampler must be one of {', '.join(SAMPLERS)}; got {kind!r}")
 
 
 def open_storage(run_dir: Path, url: str | None) -> optuna.storages.BaseStorage:
@@ -67,23 +87,29 @@ def open_storage(run_dir: Path, url: str | None) -> optuna.storages.BaseStorage:
 class Objective:
     """Optuna objective for one task; keeps a cache of designs already evaluated."""
 
-    def __init__(self, task: Task, grammar: Grammar, known: dict[str, CandidateResult] | None = None) -> None:
+    def __init__(self, task: Task, grammar: Grammar, known: dict[str, tuple[Design, CandidateResult]] | None = None,
+                 settings: SearchSettings = SearchSettings()) -> None:
         self.task = task
         self.grammar = grammar
-        self.space = DesignSpace(grammar, task)
-        self.cache: dict[str, CandidateResult] = dict(known or {})
+        self.space = DesignSpace(grammar, task, settings.refines, settings.propose_continuous)
+        # Proposal key -> (design as evaluated, i.e. refined, and its result).
+        self.cache: dict[str, tuple[Design, CandidateResult]] = dict(known or {})
 
     def __call__(self, trial: optuna.Trial) -> tuple[float, float]:
-        design = self.space.suggest(trial)
+        design, weight = self.space.suggest(trial)
         started = time.perf_counter()
-        key = design.key()
-        result = self.cache.get(key)
-        if result is None:
+        key = design.key() if weight is None else f"{design.key()}|{weight:.3g}"
+        hit = self.cache.get(key)
+        if hit is None:
+            if weight is not None:
+                design = refine_design(self.grammar, self.task, design, weight)
             result = evaluate_design(self.grammar, self.task, design)
-            self.cache[key] = result
+            self.cache[key] = (design, result)
         else:
+            design, result = hit
             trial.set_user_attr("duplicate", True)
         trial.set_user_attr(ATTR_DESIGN, design.to_json())
+        trial.set_user_attr(ATTR_PROPOSAL, key)
         trial.set_user_attr(ATTR_RESULT, result.to_json())
         trial.set_user_attr(ATTR_EVAL_SECONDS, time.perf_counter() - started)
         if not result.ok:
@@ -94,12 +120,14 @@ class Objective:
         return result.e_x, result.e_tau
 
 
-def known_results(study: optuna.Study) -> dict[str, CandidateResult]:
+def known_results(study: optuna.Study) -> dict[str, tuple[Design, CandidateResult]]:
     """Designs the study has already evaluated, so a resumed run does not evaluate them twice."""
     out = {}
     for t in study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.FAIL)):
         if ATTR_DESIGN in t.user_attrs and ATTR_RESULT in t.user_attrs:
-            out[Design.from_json(t.user_attrs[ATTR_DESIGN]).key()] = CandidateResult.from_json(t.user_attrs[ATTR_RESULT])
+            design = Design.from_json(t.user_attrs[ATTR_DESIGN])
+            key = t.user_attrs.get(ATTR_PROPOSAL, design.key())
+            out[key] = (design, CandidateResult.from_json(t.user_attrs[ATTR_RESULT]))
     return out
 
 
@@ -123,8 +151,13 @@ def _optimize(
 ) -> optuna.Study:
     """Run ``trials`` trials of the task's study in this process, with its own seed."""
     study = create_study(task, storage, make_sampler(settings.sampler, seed))
-    objective = Objective(task, Grammar(load_catalog(task.catalog_path)), known_results(study))
-    study.optimize(objective, n_trials=trials, catch=(Exception,), callbacks=callbacks)
+    objective = Objective(task, Grammar(load_catalog(task.catalog_path)), known_results(study), settings)
+    if settings.sampler == "tpe-plain":
+        study.optimize(objective, n_trials=trials, catch=(Exception,), callbacks=callbacks)
+    else:
+        from ._loop import MirroredLoop
+
+        MirroredLoop(study).run(objective, trials, (Exception,), callbacks or ())
     return study
 
 

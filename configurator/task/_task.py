@@ -17,8 +17,8 @@ from .._errors import TaskError
 from ._target import Target
 
 
-#: Samplers a task may choose: the project's TPE, or Optuna's NSGA-II and random search.
-SAMPLERS = ("tpe", "nsga2", "random")
+#: Samplers a task may choose: the project's TPE, the plain multivariate TPE before it, NSGA-II, random.
+SAMPLERS = ("tpe", "tpe-plain", "nsga2", "random")
 
 
 @dataclass(frozen=True, eq=False)

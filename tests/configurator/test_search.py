@@ -9,12 +9,17 @@ from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
+import optuna
 import pytest
+from optuna.storages import JournalStorage
+from optuna.storages.journal import JournalFileBackend
 
 from configurator.evaluation._candidate import evaluate_design
 from configurator.cli._cli import main
 from configurator.evaluation._design import Design
 from configurator.results._pareto import non_dominated
+from configurator.search._loop import MirroredLoop
+from configurator.search._search import CandidateFailed, make_sampler
 from configurator.task._task import load_task
 from grammar import CATALOG_DIR, Grammar, load_catalog
 
@@ -71,6 +76,12 @@ def _rows(out: Path) -> list[dict]:
         return list(csv.DictReader(f))
 
 
+def _trials(out: Path) -> list[optuna.trial.FrozenTrial]:
+    storage = JournalStorage(JournalFileBackend(str(out / "study.journal")))
+    (study,) = optuna.get_all_study_summaries(storage)
+    return optuna.load_study(study_name=study.study_name, storage=storage).get_trials()
+
+
 @pytest.fixture(scope="module")
 def small_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict]:
     tmp = tmp_path_factory.mktemp("run")
@@ -95,9 +106,11 @@ def test_outputs_have_the_documented_shape(small_run: tuple[Path, dict]) -> None
 
 def test_front_equals_brute_force_of_the_trials(small_run: tuple[Path, dict]) -> None:
     out, front = small_run
+    # A design is what was evaluated (the refined design), not the sampler's parameters.
+    keys = {t.number: Design.from_json(t.user_attrs["design"]).key() for t in _trials(out)}
     rows, seen = [], set()
     for r in _rows(out):
-        design = tuple(v for k, v in r.items() if k.startswith("param_"))
+        design = keys[int(r["number"])]
         if r["feasible"] == "True" and design not in seen:
             seen.add(design)
             rows.append(r)
@@ -170,9 +183,8 @@ def test_search_finds_the_whole_true_front_of_a_tiny_grammar(tmp_path: Path) -> 
     assert found == expected
 
 
-def test_a_failing_candidate_fails_alone(tmp_path: Path) -> None:
-    # Two module types; "a1" only fits module "m_a", so a derivation putting it after module
-    # "m_b" cannot be built: those candidates fail, the others are evaluated.
+def _two_module_catalog(tmp_path: Path) -> Path:
+    """Two module types: "a1" only mounts on "m_a" (shaft_a), "a2" on both and leads to "m_b"."""
     text = TINY_CATALOG.replace('[[modules]]\nid = "actuator_module"', '[[modules]]\nid = "m_a"', 1)
     module = text[text.index('[[modules]]'):text.index('[[attachments]]')]
     other = module.replace('id = "m_a"', 'id = "m_b"').replace("shaft_a = ", "shaft_c = ")
@@ -180,13 +192,56 @@ def test_a_failing_candidate_fails_alone(tmp_path: Path) -> None:
     text = text.replace('id = "a1"\n', 'id = "a1"\nnext_module = "m_a"\n').replace('[[base_mounts]]\nid = "upright"', '[[base_mounts]]\nid = "upright"\nmodule = "m_b"')
     text = text.replace('[[base_mounts]]\nid = "side"', '[[base_mounts]]\nid = "side"\nmodule = "m_a"')
     (tmp_path / "two.toml").write_text(text)
-    path = _task(tmp_path, catalog="two.toml", joints="[2]", trials=30)
+    return tmp_path / "two.toml"
+
+
+def test_the_search_offers_only_choices_that_apply(tmp_path: Path) -> None:
+    # "a1" does not fit module "m_b": the search space must never offer it there, so no trial
+    # fails, and every choice is named by the module it follows.
+    grammar = Grammar(load_catalog(_two_module_catalog(tmp_path)))
+    path = _task(tmp_path, catalog="two.toml", joints="[2, 3]", trials=40)
     front = _solve(path, tmp_path / "two")
     rows = _rows(tmp_path / "two")
-    states = {r["state"] for r in rows}
-    assert states == {"COMPLETE", "FAIL"}
-    assert all("derivation" in r["reason"] for r in rows if r["state"] == "FAIL")
-    assert front["designs"]
+    assert {r["state"] for r in rows} == {"COMPLETE"} and front["designs"]
+    # Every derivation the search drew is one the grammar derives, checked independently.
+    expected = {n: set(grammar.enumerate(n)) for n in (2, 3)}
+    assert len(expected[2]) < len(list(_unconstrained(grammar, 2))), "the catalog must restrict some choices"
+    trials = _trials(tmp_path / "two")
+    seen_contexts = set()
+    for t in trials:
+        d = Design.from_json(t.user_attrs["design"]).derivation
+        assert d in expected[d.joints]
+        seen_contexts |= {k.split("@")[1] for k in t.params if "@" in k}
+        for k, v in t.params.items():
+            if k.startswith("link_") and k.endswith("@m_b"):
+                assert v != "attachment_1", f"trial {t.number}: {k} = {v} does not mount on m_b"
+    assert seen_contexts == {"m_a", "m_b"}
+
+
+def _unconstrained(grammar: Grammar, joints: int):
+    """Every base and sequence of attachments and ways, ignoring which module they follow."""
+    import itertools
+
+    for base in grammar.bases:
+        for links in itertools.product(grammar.connections, repeat=joints - 1):
+            for end in grammar.ends:
+                yield base, links + (end,)
+
+
+def test_a_failing_candidate_fails_alone(tmp_path: Path) -> None:
+    # The loop records a candidate that raises as a failed trial and goes on with the others.
+    storage = JournalStorage(JournalFileBackend(str(tmp_path / "s.journal")))
+    study = optuna.create_study(storage=storage, directions=["minimize", "minimize"], sampler=make_sampler("tpe", 0))
+
+    def objective(trial: optuna.Trial) -> tuple[float, float]:
+        x = trial.suggest_float("x", 0.0, 1.0)
+        if trial.number % 3 == 0:
+            raise CandidateFailed("derivation: does not apply")
+        return x, 1.0 - x
+
+    MirroredLoop(study).run(objective, 12)
+    states = [t.state.name for t in optuna.load_study(study_name=study.study_name, storage=storage).get_trials()]
+    assert states == ["FAIL" if k % 3 == 0 else "COMPLETE" for k in range(12)]
 
 
 def test_workers_share_one_study_in_a_database(tmp_path: Path) -> None:

@@ -1,0 +1,282 @@
+"""Continuous refinement: the base position and the link lengths co-optimised with the postures.
+
+For a fixed topology (the discrete choices the search proposed) the squared position errors and
+static torques at the targets are smooth in the base position ``b`` [m], the continuous link
+lengths and the postures ``q_t`` at every target. From the proposed values (postures from the
+IK of the proposed design), a bounded Levenberg-Marquardt minimises
+
+    sum_t ||x_t(q_t, b, l) - x_ref_t||^2 + w sum_t ||tau_t(q_t, b, l)||^2,   w = weight / S^2
+
+(``S`` the proposed chain's torque scale, :func:`configurator.kinematics._kinematics.torque_scale`),
+subject to the base box, the length ranges and the joint limits. Squares, not norms: the sums of
+norms kink at zero, exactly at the designs we want. ``weight`` [m^2] picks the point of the
+design's local trade-off between error and torque (the search proposes it).
+
+Lengths enter through the packed chain (:func:`pack`): each length ``l_i`` of joint ``i`` moves
+joint ``i + 1``'s origin and the end effector (affinely) and changes joint ``i``'s lumped mass and
+first mass moment (polynomially: box volumes and centres are affine in the length, so mass and
+moment are polynomials of degree <= 4). Packing the chain at ``DEGREE + 1`` lengths gives those
+polynomials exactly; a part whose dependence is not such a polynomial (a fixed mass spread over
+growing boxes) keeps its length and only the base is refined. Inertia does not enter static torque.
+
+The residual and its Jacobian are one CasADi function compiled once per (joints, targets)
+(:mod:`configurator.kinematics._compile`); the LM steps run in numpy (a dense solve of 30-40
+unknowns). Orientation targets are left to the IK: the refinement runs on position-only tasks.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+from typing import Callable
+
+import casadi as ca
+import numpy as np
+
+from grammar import SerialChain
+
+from ._compile import BatchCall, compiled
+from ._kinematics import EE_SIZE, PER_JOINT, chain_expr, pack, param_size, torque_scale
+
+DEGREE = 4  #: highest power of a length in a packed entry (module docstring)
+_NODES = np.linspace(0.0, 1.0, DEGREE + 1)  # normalised lengths the chain is packed at
+_FIT_TOLERANCE = 1e-9  # [packed units] a polynomial must reproduce an extra packing this well
+
+
+@dataclass(frozen=True)
+class RefineOptions:
+    """Settings of :func:`refine`.
+
+    Attributes:
+        iterations: LM steps per start. starts: the IK posture, then mirrored postures.
+        tolerance: [-] stop when a step lowers the cost by less than this share of it.
+        floor: [m^2] stop below this cost (1e-12: a micrometre of error in all).
+    """
+
+    iterations: int = 25
+    starts: int = 2
+    tolerance: float = 1e-4
+    floor: float = 1e-12
+
+
+@dataclass(frozen=True)
+class Refined:
+    """What :func:`refine` found: base position [m], per-joint lengths [m] (None where fixed),
+    postures (T, N) [rad] and the refined cost."""
+
+    base_xyz: tuple[float, float, float]
+    lengths: tuple[float | None, ...]
+    q: np.ndarray
+    cost: float
+
+
+class LengthModel:
+    """The packed chain as a function of the base position and normalised lengths ``u`` in [0, 1].
+
+    ``P(b, u) = P0 + [b - b0 in joint 1's origin] + sum_d C[:, d] u_{owner(entry)}^(d + 1)``.
+    """
+
+    def __init__(self, chain_at: Callable[[float], SerialChain], base0: np.ndarray, continuous: list[bool],
+                 check: SerialChain) -> None:
+        """``chain_at(u)`` builds the chain with every continuous length at normalised ``u``;
+        ``check`` is the chain at the proposed lengths, used to verify the fit."""
+        n = len(continuous)
+        packs = np.stack([pack(chain_at(float(u))) for u in _NODES])  # (nodes, P)
+        V = np.vander(_NODES, DEGREE + 1, increasing=True)
+        coeff = np.linalg.solve(V, packs)  # (DEGREE + 1, P): constant, then powers 1..DEGREE
+        self.owner = owner_index(n)
+        self.base0 = np.asarray(base0, dtype=float)
+        self.P0, self.C = coeff[0], coeff[1:].T.copy()  # (P,), (P, DEGREE)
+        self.continuous = np.array(continuous, dtype=bool)
+        # Entries that vary must belong to a continuous joint's entries, and the fit must be exact.
+        varying = np.abs(self.C).max(axis=1) > _FIT_TOLERANCE
+        own = np.zeros(param_size(n), dtype=bool)
+        for i in np.flatnonzero(self.continuous):
+            own |= self.owner == i
+        self.ok = bool(not np.any(varying & ~own))
+        self._check = check
+
+    def packed(self, base: np.ndarray, u: np.ndarray) -> np.ndarray:
+        u_entry = np.where(self.owner >= 0, u[np.maximum(self.owner, 0)], 0.0)
+        powers = u_entry[:, None] ** np.arange(1, DEGREE + 1)
+        P = self.P0 + np.sum(self.C * powers, axis=1)
+        P[9:12] += np.asarray(base) - self.base0  # joint 1's origin is the base position (A_0 = I)
+        return P
+
+    def verify(self, base: np.ndarray, u: np.ndarray) -> bool:
+        """True when the model reproduces the proposed chain (the polynomials are exact)."""
+        scale = max(1.0, float(np.max(np.abs(self.P0))))
+        return self.ok and bool(np.max(np.abs(self.packed(base, u) - pack(self._check))) < 1e-7 * scale)
+
+
+def owner_index(dof: int) -> np.ndarray:
+    """Per packed entry, the joint (0-based) whose link length it depends on, or -1.
+
+    Joint ``i``'s lumped mass and moment (block ``i``, entries 12..15) carry its attachment and the
+    module after it; its length moves joint ``i + 1``'s origin (block ``i + 1``, entries 9..11) or,
+    on the last joint, the end effector (the end block).
+    """
+    owner = np.full(param_size(dof), -1)
+    for i in range(dof):
+        owner[PER_JOINT * i + 12 : PER_JOINT * i + 16] = i
+        if i + 1 < dof:
+            owner[PER_JOINT * (i + 1) + 9 : PER_JOINT * (i + 1) + 12] = i
+    owner[PER_JOINT * dof : PER_JOINT * dof + EE_SIZE] = dof - 1
+    return owner
+
+
+def _build(dof: int, targets: int, name: str) -> ca.Function:
+    """``(x, P0, C, base0, refs, w) -> (r, J)``; x = [b (3); u (N); q_1 .. q_T (N each)]."""
+    x = ca.SX.sym("x", 3 + dof + targets * dof)
+    P0, C = ca.SX.sym("P0", param_size(dof)), ca.SX.sym("C", param_size(dof), DEGREE)
+    base0, refs, w = ca.SX.sym("base0", 3), ca.SX.sym("refs", 3, targets), ca.SX.sym("w")
+    b, u = x[0:3], x[3 : 3 + dof]
+    owner = owner_index(dof)
+    entries = []
+    for e in range(param_size(dof)):
+        value = P0[e]
+        if owner[e] >= 0:
+            value = value + sum(C[e, d] * u[owner[e]] ** (d + 1) for d in range(DEGREE))
+        if 9 <= e < 12:
+            value = value + b[e - 9] - base0[e - 9]
+        entries.append(value)
+    params = ca.vertcat(*entries)
+    rows = []
+    for t in range(targets):
+        q = x[3 + dof + t * dof : 3 + dof + (t + 1) * dof]
+        expr = chain_expr(q, params)
+        rows += [expr.p_world_ee - refs[:, t], ca.sqrt(w) * expr.tau]
+    r = ca.vertcat(*rows)
+    # One stacked dense output, read through BatchCall's bound buffers (no DM conversions).
+    return ca.Function(name, [x, P0, C, base0, refs, w], [ca.vertcat(r, ca.vec(ca.densify(ca.jacobian(r, x))))])
+
+
+_SOURCE = hashlib.sha256(Path(__file__).read_bytes()).hexdigest()[:12]
+
+
+@lru_cache(maxsize=None)
+def residual_function(dof: int, targets: int) -> Callable[..., tuple[np.ndarray, np.ndarray]]:
+    """``f(x, P0, C, base0, refs, w) -> (r, J)`` of :func:`_build`, compiled once per (joints, targets)."""
+    name = f"refine_{dof}_{targets}"
+    call = BatchCall(compiled(name, f"{dof}:{targets}:{_SOURCE}", lambda: _build(dof, targets, name)), 1, per_sample=1)
+    rows, cols = targets * (3 + dof), 3 + dof + targets * dof
+
+    def f(*inputs: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
+        out = call(*inputs)[0]
+        return out[:rows], out[rows:].reshape(cols, rows).T
+
+    return f
+
+
+def refine(model: LengthModel, chain: SerialChain, targets: np.ndarray, q_starts: list[np.ndarray],
+           base_box: np.ndarray, u0: np.ndarray, weight: float,
+           options: RefineOptions = RefineOptions()) -> Refined | None:
+    """Refine from each posture set in ``q_starts`` ((T, N) [rad]); the best result, or None.
+
+    Args:
+        model: the chain's dependence on base and lengths; chain: the proposed chain (limits,
+            torque scale). targets: (T, 3) [m]. base_box: (3, 2) [m]. u0: proposed normalised
+            lengths (N,). weight: [m^2] the torque pull before scaling (module docstring).
+    """
+    n, T = chain.dof, len(targets)
+    f = residual_function(n, T)
+    w = weight / torque_scale(chain) ** 2
+    lo = np.concatenate([base_box[:, 0], np.where(model.continuous, 0.0, u0), np.tile(chain.lower, T)])
+    hi = np.concatenate([base_box[:, 1], np.where(model.continuous, 1.0, u0), np.tile(chain.upper, T)])
+    base0 = model.base0
+    best: Refined | None = None
+    for q0 in q_starts:
+        x = np.clip(np.concatenate([base0, u0, np.ravel(q0)]), lo, hi)
+        x, cost = _lm(lambda z: f(z, model.P0, model.C, base0, targets.T, w), x, lo, hi, options)
+        if best is None or cost < best.cost:
+            best = Refined(tuple(map(float, x[:3])), tuple(map(float, x[3 : 3 + n])), x[3 + n :].reshape(T, n), cost)
+    return best
+
+
+def _lm(f: Callable, x: np.ndarray, lo: np.ndarray, hi: np.ndarray, options: RefineOptions) -> tuple[np.ndarray, float]:
+    """Projected Levenberg-Marquardt on 0.5 ||r(x)||^2 within [lo, hi] (as configurator._lm)."""
+    r, J = f(x)
+    cost, lam = float(r @ r), 1e-3
+    for _ in range(options.iterations):
+        g = J.T @ r
+        held = ((x <= lo) & (g > 0)) | ((x >= hi) & (g < 0)) | (lo == hi)
+        H = J.T @ J
+        H[held, :] = 0.0
+        H[:, held] = 0.0
+        scale = np.trace(H) / max(1, np.count_nonzero(~held)) + 1e-12
+        H[np.diag_indices_from(H)] += lam * scale + held
+        try:
+            dx = np.linalg.solve(H, -np.where(held, 0.0, g))
+        except np.linalg.LinAlgError:
+            lam *= 4
+            continue
+        x_new = np.clip(x + dx, lo, hi)
+        r_new, J_new = f(x_new)
+        cost_new = float(r_new @ r_new)
+        if cost_new < cost:
+            gain = cost - cost_new
+            x, r, J, cost, lam = x_new, r_new, J_new, cost_new, max(lam / 3, 1e-12)
+            if gain < options.tolerance * (cost + gain) or cost < options.floor:
+                break
+        else:
+            lam = min(lam * 4, 1e8)
+            if lam >= 1e8:
+                break
+    return x, cost
+
+
+def refine_continuous(chain: SerialChain, chain_at: Callable[[tuple, tuple], SerialChain],
+                      base_xyz: tuple[float, float, float], lengths: tuple[float | None, ...],
+                      ranges: list[tuple[float, float] | None], base_box: np.ndarray, targets: np.ndarray,
+                      weight: float, options: RefineOptions = RefineOptions()) -> tuple[tuple, tuple]:
+    """Refined (base_xyz [m], lengths [m]) of a proposed design; the proposal where refining fails.
+
+    Args:
+        chain: the proposed design's chain (payload on). chain_at(lengths, base): the chain of the
+            same topology at other lengths [m]. ranges: per joint (min, max) [m] of a continuous
+            length, else None. base_box: (3, 2) [m]. targets: (T, 3) [m]. weight: [m^2].
+    """
+    from ..task._target import Target
+    from ._ik import solve_ik, start_postures
+
+    continuous = [r is not None for r in ranges]
+    low = np.array([r[0] if r else 0.0 for r in ranges])
+    span = np.array([r[1] - r[0] if r else 1.0 for r in ranges])
+    u0 = np.array([(v - lo) / s if v is not None else 0.0 for v, lo, s in zip(lengths, low, span)])
+    base0 = np.asarray(base_xyz, dtype=float)
+
+    def at(u: float) -> SerialChain:
+        return chain_at(tuple(float(lo + u * s) if c else None for c, lo, s in zip(continuous, low, span)),
+                        tuple(base0))
+
+    model = LengthModel(at, base0, continuous, chain) if any(continuous) else _fixed(chain, base0)
+    if not model.verify(base0, u0):
+        model.continuous[:] = False  # lengths the polynomials do not describe stay as proposed
+        model = _fixed(chain, base0)
+    ik = solve_ik(chain, [Target(p) for p in targets])
+    starts = [ik.q]
+    if options.starts > 1:
+        # The other elbow: the posture mirrored through the zero posture, clamped into the limits.
+        starts.append(np.clip(-ik.q, chain.lower, chain.upper))
+    starts += [np.tile(s, (len(targets), 1)) for s in start_postures(chain, max(0, options.starts - 2) + 1)[1:]]
+    result = refine(model, chain, targets, starts[: max(1, options.starts)], base_box, u0, weight, options)
+    if result is None or not np.all(np.isfinite(result.q)):
+        return tuple(base_xyz), tuple(lengths)
+    u = np.asarray(result.lengths)
+    out = tuple(float(np.clip(lo + ui * s, lo, lo + s)) if c else v
+                for c, lo, s, ui, v in zip(model.continuous, low, span, u, lengths))
+    base = tuple(float(np.clip(v, *box)) for v, box in zip(result.base_xyz, base_box))
+    return base, out
+
+
+def _fixed(chain: SerialChain, base0: np.ndarray) -> LengthModel:
+    """A model with no length dependence: only the base moves."""
+    model = LengthModel.__new__(LengthModel)
+    model.owner = owner_index(chain.dof)
+    model.base0 = base0
+    model.P0, model.C = pack(chain), np.zeros((param_size(chain.dof), DEGREE))
+    model.continuous = np.zeros(chain.dof, dtype=bool)
+    model.ok, model._check = True, chain
+    return model

@@ -1,0 +1,61 @@
+"""The trial loop: sample and evaluate on an in-memory copy, write each finished trial once.
+
+``study.optimize`` on a journal file writes (and fsyncs) one log line per parameter, user
+attribute, constraint and state change: about twenty writes a trial, 15 ms of a 23 ms trial
+with NSGA-II on lighting. Here the sampler works on an in-memory mirror of the study and each
+finished trial goes to the real storage as one ``create_new_trial(template)``: one write a trial.
+
+Other processes on the same study (workers, another machine on a database) are seen: before each
+trial the mirror imports the trials the storage has that this process did not write.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Callable, Sequence
+
+import optuna
+from optuna.trial import FrozenTrial, TrialState
+
+Callback = Callable[[optuna.Study, FrozenTrial], None]
+FINISHED = (TrialState.COMPLETE, TrialState.FAIL, TrialState.PRUNED)
+
+
+class MirroredLoop:
+    """Runs trials of ``study`` with its sampler on an in-memory mirror (module docstring)."""
+
+    def __init__(self, study: optuna.Study) -> None:
+        self.study = study
+        self.mirror = optuna.create_study(directions=study.directions, sampler=study.sampler,
+                                          storage=optuna.storages.InMemoryStorage())
+        self._known: set[int] = set()  # trial ids of the real storage already in the mirror
+        self.sampler_seconds = self.storage_seconds = 0.0
+
+    def _import(self) -> None:
+        new = [t for t in self.study.get_trials(deepcopy=False, states=FINISHED) if t._trial_id not in self._known]
+        for t in new:
+            self._known.add(t._trial_id)
+        if new:
+            self.mirror.add_trials(new)
+
+    def run(self, objective: Callable[[optuna.Trial], Sequence[float]], n_trials: int,
+            catch: tuple[type[BaseException], ...] = (Exception,), callbacks: Sequence[Callback] = ()) -> None:
+        storage, study_id = self.study._storage, self.study._study_id
+        for _ in range(n_trials):
+            started = time.perf_counter()
+            self._import()
+            trial = self.mirror.ask()
+            self.sampler_seconds += time.perf_counter() - started
+            values, state = None, TrialState.COMPLETE
+            try:
+                values = objective(trial)
+            except catch:
+                state = TrialState.FAIL
+            started = time.perf_counter()
+            frozen = self.mirror.tell(trial, values, state=state, skip_if_finished=False)
+            trial_id = storage.create_new_trial(study_id, template_trial=frozen)
+            self._known.add(trial_id)
+            persisted = storage.get_trial(trial_id)
+            self.storage_seconds += time.perf_counter() - started
+            for callback in callbacks:
+                callback(self.study, persisted)

@@ -1,0 +1,75 @@
+"""The project's sampler: multivariate grouped TPE whose fits are reused for several candidates.
+
+Optuna's TPE fits its two Parzen estimators (good and bad trials) again for every parameter
+group of every trial. With ``group=True`` and the grammar's conditional space that is several fits
+a trial, each sorting all trials by non-domination rank: the time per trial grows linearly with
+the study (measured: 51 ms at trial 100 to 177 ms at trial 900 on lighting, evaluation 10 ms).
+
+:class:`RefitTPE` keeps each group's fit and draws candidates from it (each draw is a fresh
+argmax of the acquisition over ``n_ei_candidates`` samples, so consecutive candidates differ)
+until the study has grown by ``refit_fraction`` since the fit. A fit costs O(n), it happens
+every ``refit_fraction * n`` trials: the cost per trial stays flat as the study grows. The
+group decomposition of the search space is updated with new trials only, not rebuilt.
+
+It uses TPESampler's internals (``_split_trials``, ``_build_parzen_estimator``) of Optuna 5.x;
+``benchmarks/search.py`` compares it with the plain sampler (``tpe-plain``) in the same run.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import warnings
+from typing import Any
+
+import optuna
+from optuna.distributions import BaseDistribution
+from optuna.samplers._tpe import sampler as _tpe
+from optuna.search_space.group_decomposed import _SearchSpaceGroup
+from optuna.trial import FrozenTrial, TrialState
+
+#: Refit a group's estimators once the study has this many more trials than at the fit [-].
+REFIT_FRACTION = 0.1
+
+
+class RefitTPE(optuna.samplers.TPESampler):
+    """Multivariate, grouped TPE (no constant liar) that refits every ``refit_fraction`` of growth."""
+
+    def __init__(self, seed: int | None = None, refit_fraction: float = REFIT_FRACTION, **kwargs: Any) -> None:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+            super().__init__(seed=seed, multivariate=True, group=True, constant_liar=False, **kwargs)
+        self._refit_fraction = refit_fraction
+        self._fits: dict[tuple, tuple[int, Any, Any]] = {}
+        self._groups = _SearchSpaceGroup()
+        self._grouped: set[int] = set()
+
+    def reseed_rng(self) -> None:
+        super().reseed_rng()
+        self._fits.clear()
+
+    def infer_relative_search_space(self, study: optuna.Study, trial: FrozenTrial) -> dict[str, BaseDistribution]:
+        # Incremental version of _GroupDecomposedSearchSpace.calculate: only new trials are added.
+        for t in study._get_trials(deepcopy=False, states=(TrialState.COMPLETE, TrialState.PRUNED), use_cache=True):
+            if t.number not in self._grouped:
+                self._grouped.add(t.number)
+                self._groups.add_distributions(t.distributions)
+        self._search_space_group = copy.copy(self._groups)
+        self._search_space_group._search_spaces = list(self._groups.search_spaces)
+        return {name: d for space in self._groups.search_spaces for name, d in sorted(space.items()) if not d.single()}
+
+    def _sample(self, study: optuna.Study, trial: FrozenTrial, search_space: dict[str, BaseDistribution]) -> dict[str, Any]:
+        trials = study._get_trials(deepcopy=False, states=(TrialState.COMPLETE, TrialState.PRUNED), use_cache=True)
+        n = len(trials)
+        key = tuple(sorted((name, repr(d)) for name, d in search_space.items()))
+        fit = self._fits.get(key)
+        if fit is None or n >= fit[0] + max(1, math.ceil(self._refit_fraction * fit[0])):
+            gamma = self._gamma or (_tpe.default_gamma if len(study.directions) <= 1 else _tpe.default_gamma_multiobjective)
+            below, above = _tpe._split_trials(study, list(trials), gamma(n))
+            fit = (n, self._build_parzen_estimator(study, search_space, below, handle_below=True),
+                   self._build_parzen_estimator(study, search_space, above, handle_below=False))
+            self._fits[key] = fit
+        _, mpe_below, mpe_above = fit
+        samples = mpe_below.sample(self._rng.rng, self._n_ei_candidates)
+        best = self._compare(samples, self._compute_acquisition_func(samples, mpe_below, mpe_above))
+        return {name: dist.to_external_repr(best[name]) for name, dist in search_space.items()}
