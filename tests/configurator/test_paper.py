@@ -2,9 +2,9 @@
 all of them): on Target-3 (five targets on the plane z = 0.5 m, 2.6 m wide) four joints give an
 all-yaw (SCARA) design with E_x ~ 0 and E_tau ~ 0.
 
-The search runs examples/general_target3.toml with 4 joints at a small budget and a fixed seed,
-and the design is checked with the definitions of benchmarks/paper.py (every target within
-1 cm, E_tau below 1e-6 N m, every joint axis vertical at the zero posture).
+The default search runs examples/general_target3.toml with 4 joints at a small budget on seed 0,
+and the design is checked with the definitions of benchmarks/paper.py (E_tau below 1e-6 N m,
+every joint axis vertical at the zero posture) and issue 12's bar: every target within 1 mm.
 """
 
 from __future__ import annotations
@@ -15,11 +15,10 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
 
-#: Budget and seed. NSGA-II, because the project's TPE finds the SCARA only on some seeds within
-#: 2000 trials (and takes about 3x longer a trial). With the design space that splits each
-#: connection into attachment and way, NSGA-II at 3000 trials first finds it at trial 2164, -,
-#: 1471 and 1959 for seeds 0 to 3 (seed 1 misses); seed 2 leaves the most margin.
-SAMPLER, TRIALS, SEED = "nsga2", 3000, 2
+#: Budget and seed: the default search (TPE over the grammar, CasADi refining base and lengths)
+#: on seed 0. benchmarks/front.py reports the trial at which seeds 0-4 first find the SCARA
+#: (seed 0: trial 17 of 300 when this was written); 80 trials leave margin and take about a minute.
+SAMPLER, TRIALS, SEED = "tpe", 80, 0
 
 
 def _paper():
@@ -41,6 +40,6 @@ def test_target3_four_joints_make_a_scara(tmp_path: Path) -> None:
     best = min(scara, key=lambda d: d.e_x)
     assert best.kinds == ["yaw"] * 4
     assert best.e_tau < paper.TAU_TOL
-    assert best.max_error < paper.X_TOL
+    assert best.max_error < 1e-3
     # Every joint axis is vertical in every posture, so the torque is zero at every target.
     assert all(max(abs(v) for v in t.torque) < paper.TAU_TOL for t in best.record.result.targets)
