@@ -40,22 +40,32 @@ class MirroredLoop:
 
     def run(self, objective: Callable[[optuna.Trial], Sequence[float]], n_trials: int,
             catch: tuple[type[BaseException], ...] = (Exception,), callbacks: Sequence[Callback] = ()) -> None:
+        """Like ``study.optimize``: a callback may call ``study.stop()`` to end after this trial.
+
+        An exception in ``catch`` fails its trial alone; any other ends the loop and propagates
+        (the trial it interrupted is not written: the storage holds finished trials only).
+        """
         storage, study_id = self.study._storage, self.study._study_id
-        for _ in range(n_trials):
-            started = time.perf_counter()
-            self._import()
-            trial = self.mirror.ask()
-            self.sampler_seconds += time.perf_counter() - started
-            values, state = None, TrialState.COMPLETE
-            try:
-                values = objective(trial)
-            except catch:
-                state = TrialState.FAIL
-            started = time.perf_counter()
-            frozen = self.mirror.tell(trial, values, state=state, skip_if_finished=False)
-            trial_id = storage.create_new_trial(study_id, template_trial=frozen)
-            self._known.add(trial_id)
-            persisted = storage.get_trial(trial_id)
-            self.storage_seconds += time.perf_counter() - started
-            for callback in callbacks:
-                callback(self.study, persisted)
+        # study.stop() is allowed only under the optimize lock; it sets _stop_flag (Optuna 5.x).
+        with self.study._optimize_lock:
+            self.study._stop_flag = False
+            for _ in range(n_trials):
+                started = time.perf_counter()
+                self._import()
+                trial = self.mirror.ask()
+                self.sampler_seconds += time.perf_counter() - started
+                values, state = None, TrialState.COMPLETE
+                try:
+                    values = objective(trial)
+                except catch:
+                    state = TrialState.FAIL
+                started = time.perf_counter()
+                frozen = self.mirror.tell(trial, values, state=state, skip_if_finished=False)
+                trial_id = storage.create_new_trial(study_id, template_trial=frozen)
+                self._known.add(trial_id)
+                persisted = storage.get_trial(trial_id)
+                self.storage_seconds += time.perf_counter() - started
+                for callback in callbacks:
+                    callback(self.study, persisted)
+                if self.study._stop_flag:
+                    break

@@ -7,54 +7,33 @@ and never reach the IK. A design already evaluated in this study is not evaluate
 
 from __future__ import annotations
 
-import multiprocessing
 import time
 import warnings
-from dataclasses import dataclass
-from pathlib import Path
-from typing import Callable
 
 import optuna
 
-from grammar import Grammar, load_catalog
+from grammar import Grammar
 
 from ..evaluation._candidate import CandidateResult, evaluate_design, refine_design
 from ..evaluation._design import Design
 from ._space import DesignSpace
 from ..task._task import Task
-from .._files import JOURNAL_NAME
 
 #: User attributes each trial carries (read back by results and recording).
 #: ``design`` is the design as evaluated (refined); ``proposal`` the key of what the sampler proposed.
 ATTR_DESIGN, ATTR_RESULT, ATTR_EVAL_SECONDS, ATTR_PROPOSAL = "design", "result", "eval_seconds", "proposal"
 
+#: "tpe" the project's search (TPE over the grammar with fits reused, CasADi refining base and
+#: lengths, one storage write a trial); "tpe-plain" the search before issue 12 (multivariate
+#: grouped TPESampler through study.optimize, no refinement); "tpe-default" TPESampler(); baselines.
+SAMPLERS = ("tpe", "tpe-plain", "tpe-default", "random", "nsga2")
+
 
 class CandidateFailed(Exception):
-    """One candidate could not be evaluated; its trial fails, the study goes on."""
+    """One candidate could not be evaluated; its trial fails, the study goes on.
 
-
-@dataclass(frozen=True)
-class SearchSettings:
-    """How to run: where the study lives, how many processes, which sampler."""
-
-    storage: str | None = None  # an Optuna RDB URL; None: a journal file in the run folder
-    workers: int = 1
-    sampler: str = "tpe"  # one of SAMPLERS
-    #: Refine each candidate's base position and continuous lengths (kinematics._refine); None:
-    #: on for "tpe", off for the others (the searches they are compared as).
-    refine: bool | None = None
-    #: With refinement, whether TPE proposes the base position and lengths the refinement starts
-    #: from (True) or they start at the box centre and mid-range (False).
-    propose_continuous: bool = False
-
-    @property
-    def refines(self) -> bool:
-        return self.sampler == "tpe" if self.refine is None else self.refine
-
-
-#: "tpe" the project's (fits reused, one write a trial); "tpe-plain" the search before it
-#: (multivariate grouped TPESampler, study.optimize); "tpe-default" TPESampler(); baselines.
-SAMPLERS = ("tpe", "tpe-plain", "tpe-default", "random", "nsga2")
+    The only exception that fails a trial alone: any other stops the run (search/_workers.py).
+    """
 
 
 def make_sampler(kind: str, seed: int) -> optuna.samplers.BaseSampler:
@@ -76,23 +55,20 @@ def make_sampler(kind: str, seed: int) -> optuna.samplers.BaseSampler:
     raise ValueError(f"sampler must be one of {', '.join(SAMPLERS)}; got {kind!r}")
 
 
-def open_storage(run_dir: Path, url: str | None) -> optuna.storages.BaseStorage:
-    if url:
-        return optuna.storages.RDBStorage(url)
-    from optuna.storages.journal import JournalFileBackend
-
-    return optuna.storages.JournalStorage(JournalFileBackend(str(run_dir / JOURNAL_NAME)))
-
-
 class Objective:
-    """Optuna objective for one task; keeps a cache of designs already evaluated."""
+    """Optuna objective for one task; keeps a cache of designs already evaluated.
+
+    With ``sampler`` "tpe" every proposal is refined (kinematics._refine) before it is evaluated;
+    the refined design is what the trial records and what the sampler is told the objectives of.
+    """
 
     def __init__(self, task: Task, grammar: Grammar, known: dict[str, tuple[Design, CandidateResult]] | None = None,
-                 settings: SearchSettings = SearchSettings()) -> None:
+                 sampler: str = "tpe") -> None:
         self.task = task
         self.grammar = grammar
-        self.space = DesignSpace(grammar, task, settings.refines, settings.propose_continuous)
-        # Proposal key -> (design as evaluated, i.e. refined, and its result).
+        refine = sampler == "tpe"
+        self.space = DesignSpace(grammar, task, refine=refine, propose_continuous=not refine)
+        # Proposal key -> (the design as evaluated, i.e. refined, and its result).
         self.cache: dict[str, tuple[Design, CandidateResult]] = dict(known or {})
 
     def __call__(self, trial: optuna.Trial) -> tuple[float, float]:
@@ -129,70 +105,3 @@ def known_results(study: optuna.Study) -> dict[str, tuple[Design, CandidateResul
             key = t.user_attrs.get(ATTR_PROPOSAL, design.key())
             out[key] = (design, CandidateResult.from_json(t.user_attrs[ATTR_RESULT]))
     return out
-
-
-def create_study(task: Task, storage: optuna.storages.BaseStorage, sampler: optuna.samplers.BaseSampler) -> optuna.Study:
-    return optuna.create_study(
-        study_name=task.name,
-        storage=storage,
-        directions=["minimize", "minimize"],
-        sampler=sampler,
-        load_if_exists=True,
-    )
-
-
-def _optimize(
-    task: Task,
-    storage: optuna.storages.BaseStorage,
-    settings: SearchSettings,
-    seed: int,
-    trials: int,
-    callbacks: list[Callable[[optuna.Study, optuna.trial.FrozenTrial], None]] | None = None,
-) -> optuna.Study:
-    """Run ``trials`` trials of the task's study in this process, with its own seed."""
-    study = create_study(task, storage, make_sampler(settings.sampler, seed))
-    objective = Objective(task, Grammar(load_catalog(task.catalog_path)), known_results(study), settings)
-    if settings.sampler == "tpe-plain":
-        study.optimize(objective, n_trials=trials, catch=(Exception,), callbacks=callbacks)
-    else:
-        from ._loop import MirroredLoop
-
-        MirroredLoop(study).run(objective, trials, (Exception,), callbacks or ())
-    return study
-
-
-def _worker(task: Task, run_dir: Path, settings: SearchSettings, seed: int, trials: int) -> None:
-    optuna.logging.set_verbosity(optuna.logging.ERROR)
-    _optimize(task, open_storage(run_dir, settings.storage), settings, seed, trials)
-
-
-def run_search(
-    task: Task,
-    run_dir: Path,
-    settings: SearchSettings = SearchSettings(),
-    callbacks: list[Callable[[optuna.Study, optuna.trial.FrozenTrial], None]] | None = None,
-) -> optuna.Study:
-    """Add ``task.trials`` trials to the run folder's study and return the study.
-
-    Every run adds its budget: running the same task again resumes the study and the trials add
-    up. The seed of a run is the task seed plus the number of trials already in the study, so a
-    fresh run and a resumed one are both reproducible; worker ``k`` adds ``k`` more.
-    """
-    optuna.logging.set_verbosity(optuna.logging.ERROR)
-    storage = open_storage(run_dir, settings.storage)
-    probe = create_study(task, storage, make_sampler(settings.sampler, task.seed))
-    seed = task.seed + len(probe.get_trials(deepcopy=False))
-    workers = max(1, settings.workers)
-    shares = [task.trials // workers + (k < task.trials % workers) for k in range(workers)]
-    context = multiprocessing.get_context("spawn")
-    helpers = [
-        context.Process(target=_worker, args=(task, run_dir, settings, seed + k, shares[k]))
-        for k in range(1, workers)
-    ]
-    for p in helpers:
-        p.start()
-    try:
-        return _optimize(task, storage, settings, seed, shares[0], callbacks)
-    finally:
-        for p in helpers:
-            p.join()
