@@ -46,7 +46,7 @@ import time
 import numpy as np
 import optuna
 
-from configurator.results._pareto import hypervolume, non_dominated
+import configurator as cf
 
 ROOT = Path(__file__).resolve().parent.parent
 HV_BUDGET = 500
@@ -63,10 +63,7 @@ def solve(task: str, sampler: str, trials: int, seed: int, out: Path) -> dict:
     ended = time.time()
     if done.returncode != 0:
         raise SystemExit(f"{' '.join(command)} failed: {done.stderr.strip().splitlines()[-1:]}")
-    storage = optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(str(out / "study.journal")))
-    (summary,) = optuna.get_all_study_summaries(storage)
-    study = optuna.load_study(study_name=summary.study_name, storage=storage)
-    rows = sorted(study.get_trials(deepcopy=False), key=lambda t: t.number)
+    rows = sorted(cf.open_run(out).study.get_trials(deepcopy=False), key=lambda t: t.number)
     created = np.array([t.datetime_start.timestamp() for t in rows])
     told = np.array([t.datetime_complete.timestamp() for t in rows])
     evaluation = np.array([t.user_attrs.get("eval_seconds", 0.0) for t in rows])
@@ -101,11 +98,11 @@ def main() -> None:
         results = {s: solve(args.task, s, n, args.seed, Path(tmp) / s) for s, n in budgets.items()}
 
     every = np.array([(x, t) for r in results.values() for _, x, t in r["points"]])
-    ref = 1.1 * every[non_dominated(every)].max(axis=0) + 1e-9
+    ref = 1.1 * every[cf.non_dominated(every)].max(axis=0) + 1e-9
 
     def hv(sampler: str, budget: int) -> float:
         pts = [(x / ref[0], t / ref[1]) for n, x, t in results[sampler]["points"] if n < budget]
-        return hypervolume(pts, (1.0, 1.0)) if pts else 0.0
+        return cf.hypervolume(pts, (1.0, 1.0)) if pts else 0.0
 
     n = args.trials
     early, late = (n // 10, n // 5), (n - n // 10, n)

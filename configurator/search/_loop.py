@@ -46,9 +46,10 @@ class MirroredLoop:
         (the trial it interrupted is not written: the storage holds finished trials only).
         """
         storage, study_id = self.study._storage, self.study._study_id
-        # study.stop() is allowed only under the optimize lock; it sets _stop_flag (Optuna 5.x).
-        with self.study._optimize_lock:
-            self.study._stop_flag = False
+        # study.stop() is allowed only inside an optimize loop; it sets _stop_flag (Optuna 5.x).
+        self.study._stop_flag = False
+        self.study._thread_local.in_optimize_loop = True
+        try:
             for _ in range(n_trials):
                 started = time.perf_counter()
                 self._import()
@@ -69,3 +70,5 @@ class MirroredLoop:
                     callback(self.study, persisted)
                 if self.study._stop_flag:
                     break
+        finally:
+            self.study._thread_local.in_optimize_loop = False
