@@ -7,7 +7,8 @@ the study (measured: 51 ms at trial 100 to 177 ms at trial 900 on lighting, eval
 
 :class:`RefitTPE` keeps each group's fit and draws candidates from it (each draw is a fresh
 argmax of the acquisition over ``n_ei_candidates`` samples, so consecutive candidates differ)
-until the study has grown by ``refit_fraction`` since the fit. A fit costs O(n), it happens
+until the study has grown by ``refit_fraction`` since the fit; ``BATCH`` draws at a time share one
+vectorised acquisition call. A fit costs O(n), it happens
 every ``refit_fraction * n`` trials: the cost per trial stays flat as the study grows. The
 group decomposition of the search space is updated with new trials only, not rebuilt.
 
@@ -22,6 +23,7 @@ import math
 import warnings
 from typing import Any
 
+import numpy as np
 import optuna
 from optuna.distributions import BaseDistribution
 from optuna.samplers._tpe import sampler as _tpe
@@ -30,6 +32,11 @@ from optuna.trial import FrozenTrial, TrialState
 
 #: Refit a group's estimators once the study has this many more trials than at the fit [-].
 REFIT_FRACTION = 0.1
+#: Candidates drawn from a fit at once (one vectorised acquisition call instead of BATCH calls).
+BATCH = 16
+#: Most trials in the "bad" density: beyond it a seeded uniform subsample stands for them, so a
+#: draw's cost (24 samples against every kernel) stops growing with the study.
+ABOVE_CAP = 256
 
 
 class RefitTPE(optuna.samplers.TPESampler):
@@ -43,6 +50,7 @@ class RefitTPE(optuna.samplers.TPESampler):
         self._fits: dict[tuple, tuple[int, Any, Any]] = {}
         self._groups = _SearchSpaceGroup()
         self._grouped: set[int] = set()
+        self._finished: list[FrozenTrial] = []
 
     def reseed_rng(self) -> None:
         super().reseed_rng()
@@ -50,7 +58,10 @@ class RefitTPE(optuna.samplers.TPESampler):
 
     def infer_relative_search_space(self, study: optuna.Study, trial: FrozenTrial) -> dict[str, BaseDistribution]:
         # Incremental version of _GroupDecomposedSearchSpace.calculate: only new trials are added.
-        for t in study._get_trials(deepcopy=False, states=(TrialState.COMPLETE, TrialState.PRUNED), use_cache=True):
+        # The finished trials are read once a trial here, not once per group.
+        self._finished = study._get_trials(deepcopy=False, states=(TrialState.COMPLETE, TrialState.PRUNED),
+                                           use_cache=True)
+        for t in self._finished:
             if t.number not in self._grouped:
                 self._grouped.add(t.number)
                 self._groups.add_distributions(t.distributions)
@@ -58,18 +69,40 @@ class RefitTPE(optuna.samplers.TPESampler):
         self._search_space_group._search_spaces = list(self._groups.search_spaces)
         return {name: d for space in self._groups.search_spaces for name, d in sorted(space.items()) if not d.single()}
 
+    def _sample_relative(self, study: optuna.Study, trial: FrozenTrial,
+                         search_space: dict[str, BaseDistribution]) -> dict[str, Any]:
+        if not search_space or len(self._finished) < self._n_startup_trials:
+            return {}
+        return self._sample(study, trial, search_space)
+
     def _sample(self, study: optuna.Study, trial: FrozenTrial, search_space: dict[str, BaseDistribution]) -> dict[str, Any]:
-        trials = study._get_trials(deepcopy=False, states=(TrialState.COMPLETE, TrialState.PRUNED), use_cache=True)
+        trials = self._finished
+        if not trials or trials[-1].number >= trial.number:  # sample_independent outside infer...: read again
+            trials = study._get_trials(deepcopy=False, states=(TrialState.COMPLETE, TrialState.PRUNED), use_cache=True)
         n = len(trials)
         key = tuple(sorted((name, repr(d)) for name, d in search_space.items()))
         fit = self._fits.get(key)
         if fit is None or n >= fit[0] + max(1, math.ceil(self._refit_fraction * fit[0])):
             gamma = self._gamma or (_tpe.default_gamma if len(study.directions) <= 1 else _tpe.default_gamma_multiobjective)
             below, above = _tpe._split_trials(study, list(trials), gamma(n))
+            if len(above) > ABOVE_CAP:
+                keep = np.sort(np.random.default_rng(n).choice(len(above), ABOVE_CAP, replace=False))
+                above = [above[i] for i in keep]
             fit = (n, self._build_parzen_estimator(study, search_space, below, handle_below=True),
-                   self._build_parzen_estimator(study, search_space, above, handle_below=False))
+                   self._build_parzen_estimator(study, search_space, above, handle_below=False), [])
             self._fits[key] = fit
-        _, mpe_below, mpe_above = fit
-        samples = mpe_below.sample(self._rng.rng, self._n_ei_candidates)
-        best = self._compare(samples, self._compute_acquisition_func(samples, mpe_below, mpe_above))
+        _, mpe_below, mpe_above, ready = fit
+        if not ready:
+            ready.extend(self._draw(mpe_below, mpe_above, BATCH))
+        best = ready.pop()
         return {name: dist.to_external_repr(best[name]) for name, dist in search_space.items()}
+
+    def _draw(self, mpe_below: Any, mpe_above: Any, count: int) -> list[dict[str, Any]]:
+        """``count`` candidates from one fit, in one vectorised acquisition: each is the argmax
+        over its own ``n_ei_candidates`` samples, as ``count`` separate draws would be."""
+        m = self._n_ei_candidates
+        samples = mpe_below.sample(self._rng.rng, m * count)
+        acquisition = self._compute_acquisition_func(samples, mpe_below, mpe_above).reshape(count, m)
+        best = np.argmax(acquisition, axis=1) + m * np.arange(count)
+        # Popped from the end: reverse so the first draw is served first.
+        return [{name: values[i].item() for name, values in samples.items()} for i in best[::-1]]

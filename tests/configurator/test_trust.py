@@ -134,12 +134,13 @@ def test_a_cut_last_journal_line_is_dropped_with_a_warning(tmp_path: Path) -> No
         assert repair_journal(journal)
     assert journal.read_bytes() == b"".join(lines[:-1])
     assert not repair_journal(journal)
-    # The cut write was the last trial's end: that trial is RUNNING with a dead owner, then FAIL.
+    # Each trial is one journal write (search/_loop.py): the cut write was the whole last trial,
+    # so it is gone; the resumed run adds 2 to the 3 left and nothing is RUNNING.
     proc = subprocess.run([sys.executable, "-m", "configurator", "solve", str(task), "--out", str(out), "--quiet",
                            "--no-recording", "--trials", "2"], cwd=ROOT, capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
     states = _states(_study(out))
-    assert sum(states.values()) == 6 and states.get("RUNNING", 0) == 0, states
+    assert sum(states.values()) == 5 and states.get("RUNNING", 0) == 0, states
 
 
 def test_kill_9_during_the_search_loses_no_trial_and_blocks_nothing(tmp_path: Path) -> None:
