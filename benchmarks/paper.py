@@ -30,11 +30,11 @@ splits its budget unevenly and, on Target-1 at 1500 trials, found no 3-joint des
 E_x ~ 0. ``REFERENCE_DESIGNS`` are evaluated directly, without a search, to show what exists
 where a search falls short. Runs go to ``runs/paper/`` (``--out``; each run folder also gets what
 ``configurator solve`` writes), emptied first unless ``--reuse`` reads the studies already
-there. ``--sampler`` swaps the project's TPE for another of ``SearchSettings``' samplers.
+there. ``--sampler`` swaps the default search for another of the task samplers (``cf.SAMPLERS``).
 docs/experiments.md shows the results. Run from the repository root:
 
     .venv/bin/python benchmarks/paper.py [--only general_target3] [--trials N] [--seed S]
-        [--sampler tpe|nsga2|random|tpe-default] [--out runs/paper] [--docs docs] [--reuse] [--no-plots]
+        [--sampler tpe|tpe-plain|nsga2|random] [--out runs/paper] [--docs docs] [--reuse] [--no-plots]
 
 The comparison run of docs/experiments.md:
 
@@ -54,21 +54,12 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import optuna
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from configurator.evaluation._candidate import build, evaluate_design  # noqa: E402
-from grammar import joint_kind  # noqa: E402
-from configurator.evaluation._design import Design  # noqa: E402
-from configurator.results._pareto import hypervolume, non_dominated  # noqa: E402
-from configurator.results._results import TrialRecord, records, write_outputs  # noqa: E402
-from configurator._files import JOURNAL_NAME  # noqa: E402
-from configurator.search._search import make_sampler  # noqa: E402
-from configurator.search._storage import open_storage  # noqa: E402
-from configurator.search._workers import SearchSettings, create_study, run_search  # noqa: E402
-from configurator.task._task import Task, load_task, with_overrides  # noqa: E402
-from grammar import Grammar, load_catalog  # noqa: E402
+import configurator as cf  # noqa: E402
+from configurator import Design, Task, TrialRecord, build, evaluate_design, hypervolume, load_task, non_dominated  # noqa: E402
+from grammar import Grammar, joint_kind, load_catalog  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 X_TOL = 1e-2  #: [m] per target: "E_x ~ 0" when every target is within it
@@ -284,23 +275,18 @@ def run_experiment(exp: Experiment, out: Path, reuse: bool, say: Callable[[str],
     grammar = Grammar(load_catalog(base_task.catalog_path))
     rows, wall = {}, {}
     for n in exp.joints:
-        task = with_overrides(base_task, trials=exp.trials, seed=exp.seed, joints=str(n))
-        task = replace(task, name=f"{base_task.name}_n{n}")
+        task = replace(base_task, name=f"{base_task.name}_n{n}")
         run_dir = out / exp.key / f"joints_{n}"
-        if reuse and (run_dir / JOURNAL_NAME).exists():
-            optuna.logging.set_verbosity(optuna.logging.WARNING)
-            storage = open_storage(run_dir, None)
-            study = create_study(task, storage, make_sampler("tpe", exp.seed))
+        if reuse and run_dir.exists():
+            run = cf.open_run(run_dir)
             wall[n] = float("nan")
         else:
             shutil.rmtree(run_dir, ignore_errors=True)
-            run_dir.mkdir(parents=True)
             started = time.perf_counter()
-            study = run_search(task, run_dir, SearchSettings(sampler=sampler))
+            run = cf.solve(task, trials=exp.trials, seed=exp.seed, joints=[n], sampler=sampler, out=run_dir,
+                           write=outputs, recording=False)
             wall[n] = time.perf_counter() - started
-            if outputs:
-                write_outputs(run_dir, task, grammar, study)
-        rows[n] = records(study)
+        rows[n] = run.trials()
         feasible = sum(r.feasible for r in rows[n])
         timing = "reused" if np.isnan(wall[n]) else f"{wall[n]:.1f} s"
         say(f"  {exp.key}: {n} joints, {len(rows[n])} trials (seed {exp.seed}), {feasible} feasible, {timing}")
@@ -592,7 +578,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--docs", default=str(ROOT / "docs"))
     parser.add_argument("--reuse", action="store_true", help="read the studies already in --out instead of searching")
     parser.add_argument("--no-plots", action="store_true")
-    parser.add_argument("--sampler", default="tpe", help="tpe (the project's search, default), nsga2, random, tpe-default")
+    parser.add_argument("--sampler", default="tpe", help="tpe (the default search), tpe-plain (the search before issue 12), nsga2, random")
     args = parser.parse_args(argv)
     chosen = [e for e in EXPERIMENTS if not args.only or e.key in args.only]
     chosen = [replace(e, trials=args.trials or e.trials, seed=e.seed if args.seed is None else args.seed) for e in chosen]

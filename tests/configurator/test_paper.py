@@ -13,12 +13,13 @@ import importlib.util
 import sys
 from pathlib import Path
 
+from grammar import Grammar, load_catalog
+
 ROOT = Path(__file__).resolve().parents[2]
 
-#: Budget and seed: the default search (TPE over the grammar, CasADi refining base and lengths)
-#: on seed 0. benchmarks/front.py reports the trial at which seeds 0-4 first find the SCARA
-#: (seed 0: trial 17 of 300 when this was written); 80 trials leave margin and take about a minute.
-SAMPLER, TRIALS, SEED = "tpe", 80, 0
+#: The default search on seed 0, stopped at its first SCARA (within the example's 1500 trials).
+#: Seed 0 finds it at trial 230 (benchmarks/front.py reports seeds 0-4): about a minute here.
+SEED = 0
 
 
 def _paper():
@@ -30,14 +31,22 @@ def _paper():
 
 
 def test_target3_four_joints_make_a_scara(tmp_path: Path) -> None:
+    import configurator as cf
+
     paper = _paper()
-    experiment = paper.Experiment("general_target3", "Target-3, 4 joints", (4,), TRIALS, SEED)
-    outcome = paper.run_experiment(experiment, tmp_path, reuse=False, say=lambda line: None, sampler=SAMPLER, outputs=False)
-    scara = paper.all_yaw_zero(outcome, 4)
-    zero = [r for r in outcome.feasible(4) if r.result.e_tau < paper.TAU_TOL]
+    task = cf.load_task(ROOT / "examples" / "general_target3.toml")
+    found = []
+
+    def on_trial(r: "cf.TrialRecord") -> None:
+        if r.feasible and r.result.e_tau < paper.TAU_TOL and max(t.error for t in r.result.targets) < 1e-3:
+            found.append(r)
+
+    run = cf.solve(task, seed=SEED, joints=[4], out=tmp_path / "run", on_trial=on_trial, stop=lambda: bool(found),
+                   write=False)
+    zero = [r for r in run.trials() if r.feasible and r.result.e_tau < paper.TAU_TOL]
     closest = min((r.result.e_x for r in zero), default=float("nan"))
-    assert scara, f"no all-yaw design with E_x ~ 0 and E_tau ~ 0 in {TRIALS} trials; least E_x at zero torque {closest:.3f} m"
-    best = min(scara, key=lambda d: d.e_x)
+    assert found, f"no design within 1 mm of every target at zero torque in {task.trials} trials; least E_x at zero torque {closest:.3f} m"
+    best = paper.describe(Grammar(load_catalog(task.catalog_path)), found[0])
     assert best.kinds == ["yaw"] * 4
     assert best.e_tau < paper.TAU_TOL
     assert best.max_error < 1e-3

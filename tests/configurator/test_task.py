@@ -61,7 +61,7 @@ BAD = {
     "unknown catalog": (('catalog = "actuator_module"', 'catalog = "lego"'), "catalog", "must name a catalog"),
     "bad joints": (("joints = [2, 3]", "joints = [0]"), "search: joints", "must be >= 1"),
     "zero axis": (("axis = [0, 0, 2]", "axis = [0, 0, 0]"), "targets[1]: axis", "non-zero"),
-    "unknown sampler": (("seed = 1", 'seed = 1\nsampler = "cmaes"'), "search: sampler", "must be one of tpe, nsga2, random"),
+    "unknown sampler": (("seed = 1", 'seed = 1\nsampler = "cmaes"'), "search: sampler", "must be one of tpe, tpe-plain, nsga2, random"),
     "budget past the limit": (("trials = 5", "trials = 1000000000000"), "search: trials", "must be <= 100000"),
     "seed past the samplers' range": (("seed = 1", "seed = 4294967296"), "search: seed", "must be <= 4294967295"),
     "too many targets": (("[[targets]]\nposition = [0.2, 0.0, 0.3]\n", "[[targets]]\nposition = [0.2, 0.0, 0.3]\n" * 1001),
@@ -87,7 +87,7 @@ def test_bad_task_is_one_line_exit_2_and_writes_nothing(tmp_path: Path, capsys: 
     "flags, rule",
     [(["--trials", "0"], "--trials: must be 1 .. 100000"), (["--trials", "100001"], "--trials: must be 1 .. 100000"),
      (["--seed", str(2**32)], "--seed: must be 0 .. 4294967295"), (["--joints", "a,b"], "--joints"), (["--workers", "0"], "--workers"),
-     (["--sampler", "grid"], "--sampler: must be one of tpe, nsga2, random")],
+     (["--sampler", "grid"], "--sampler: must be one of tpe, tpe-plain, nsga2, random")],
 )
 def test_bad_flags(tmp_path: Path, capsys: pytest.CaptureFixture, flags: list[str], rule: str) -> None:
     (tmp_path / "t.toml").write_text(GOOD)

@@ -1,5 +1,9 @@
 """What each sampler and storage lever costs per trial, on lighting's search space (issue 12, point 2).
 
+An internal measurement (it builds samplers and search spaces the public API does not expose), so
+it lives in tools/, not benchmarks/ (which uses only the public API). ``benchmarks/search.py``
+measures what the command costs as a whole.
+
 Sampler levers: every configuration gets the same history (trials drawn at random in the real
 search space, with objective values from a fixed pseudo-random cloud, so cost not quality is
 measured), then draws ``--window`` more trials at two study sizes; the table gives ms per trial
@@ -8,7 +12,7 @@ negligible sampler (random) and an objective that only sets this project's trial
 a journal file through ``study.optimize`` (one write per attribute) and through this project's
 loop (one write per trial), with the full result attribute and without it.
 
-    python benchmarks/sampler_levers.py [--sizes 100,1000] [--window 30] [--rustuna PATH]
+    python tools/sampler_levers.py [--sizes 100,1000] [--window 30] [--rustuna PATH]
 
 ``--rustuna PATH`` adds rustuna's TPE (installed under PATH, e.g. by pip --target) through its
 Optuna adapter; the project does not depend on it.
@@ -19,7 +23,6 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).resolve().parent]
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 import argparse
