@@ -4,6 +4,7 @@ seeds never repeat, and only a candidate's own failure fails its trial."""
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import socket
@@ -161,9 +162,12 @@ def test_kill_9_during_the_search_loses_no_trial_and_blocks_nothing(tmp_path: Pa
     assert not _alive(worker)
     before = {t.number for t in _study(out).get_trials(deepcopy=False)
               if t.state == optuna.trial.TrialState.COMPLETE}
+    # The lock Optuna's default journal lock leaves behind when killed (older versions used it).
+    (out / "study.journal.lock").symlink_to(out / "study.journal")
     started = time.monotonic()
     assert main(["solve", str(task), "--out", str(out), "--quiet", "--no-recording", "--trials", "3"]) == 0
-    assert time.monotonic() - started < 30  # no stale lock to wait for
+    assert time.monotonic() - started < 25  # no stale lock waited for (Optuna's grace period is 30 s)
+    assert not (out / "study.journal.lock").is_symlink()
     after = _study(out).get_trials(deepcopy=False)
     assert before <= {t.number for t in after if t.state == optuna.trial.TrialState.COMPLETE}
     assert not [t for t in after if t.state == optuna.trial.TrialState.RUNNING]
@@ -205,7 +209,8 @@ def test_a_dead_worker_makes_the_run_fail_with_its_reason(tmp_path: Path) -> Non
     assert err.strip().splitlines()[-1] == "configurator: a worker process failed: exited with status -9", err
 
 
-def test_an_error_that_is_not_a_candidates_stops_the_run(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_an_error_that_is_not_a_candidates_stops_the_run(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                                          capsys: pytest.CaptureFixture) -> None:
     from configurator.search import _search
 
     calls = []
@@ -222,3 +227,10 @@ def test_an_error_that_is_not_a_candidates_stops_the_run(tmp_path: Path, monkeyp
     with pytest.raises(ZeroDivisionError, match="a bug"):
         run_search(task, tmp_path / "run", SearchSettings(sampler="random"))
     assert _states(_study(tmp_path / "run")) == {"COMPLETE": 2, "FAIL": 1}
+    # From the command line: one line, exit 1, the outputs of the finished trials written.
+    calls.clear()
+    out = tmp_path / "cli"
+    assert main(["solve", str(_task(tmp_path, trials=10)), "--out", str(out), "--quiet", "--no-recording"]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "the search stopped: ZeroDivisionError: a bug, not a candidate" in err, err
+    assert json.loads((out / "pareto.json").read_text())["trials"] == 3
