@@ -36,6 +36,7 @@ from pathlib import Path
 
 # Run as a script, this folder is first on sys.path and its grammar.py would shadow the package.
 sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).resolve().parent]
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # this checkout's configurator, as the CLI runs
 
 import argparse
 import os
