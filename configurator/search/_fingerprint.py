@@ -24,9 +24,11 @@ from .._errors import ConfiguratorError
 from ..task._task import Task
 
 #: Bump when the search space's parameter names or distributions change (search/_space.py).
-SPACE_VERSION = 1
+#: 2: choices named by the module they follow, "torque_weight", no base/length parameters for "tpe".
+SPACE_VERSION = 2
 #: Bump when a candidate's evaluation changes its numbers (evaluation/, kinematics/).
-EVALUATION_VERSION = 1
+#: 2: "tpe" refines base and lengths before the evaluation (kinematics/_refine.py).
+EVALUATION_VERSION = 2
 #: Task fields that do not change a trial's result (how long and with which randomness to search).
 NOT_RESULTS = frozenset({"name", "path", "catalog_path", "trials", "seed", "sampler",
                          "document"})  # the tables as read: their content is in the other fields
