@@ -1,0 +1,85 @@
+"""The continuous refinement: its model of the chain against the grammar's own chains, and what
+it finds against the IK's evaluation of the refined design."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import configurator as cf
+from configurator.evaluation._candidate import refine_design
+from configurator.kinematics._refine import LengthModel, residual_function
+from grammar import Derivation, Grammar, load_catalog
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def _target3() -> tuple["cf.Task", Grammar]:
+    task = cf.load_task(ROOT / "examples" / "general_target3.toml")
+    return task, Grammar(load_catalog(task.catalog_path))
+
+
+def test_the_length_model_reproduces_the_grammars_chains_and_torques() -> None:
+    # Packed at common lengths, the model must give the chain at any other lengths and base, and
+    # its compiled residual the torques SerialChain.gravity_torque computes (numpy, no CasADi).
+    task, g = _target3()
+    links = ("link_pz/origin/axis_x90", "link_nx/origin/axis_y0", "link_py/origin/axis_z270", "link_px@origin")
+    base0 = np.array([0.1, -0.2, -0.3])
+
+    def chain(lengths, base):
+        return cf.build(g, cf.Design(Derivation("axis_y90", links, tuple(lengths)), tuple(base))).chain().with_payload(0.2)
+
+    lo, hi = 0.1, 0.6
+    model = LengthModel(lambda u: chain([lo + u * (hi - lo)] * 4, base0), base0, [True] * 4, chain([0.3] * 4, base0))
+    assert model.verify(base0, np.full(4, 0.4))
+    rng = np.random.default_rng(0)
+    f = residual_function(4, 1)
+    for _ in range(5):
+        u, base = rng.uniform(size=4), base0 + rng.uniform(-0.5, 0.5, size=3)
+        c = chain(lo + u * (hi - lo), base)
+        q = rng.uniform(c.lower, c.upper)
+        ref = rng.uniform(-1, 1, size=3)
+        r, J = f(np.concatenate([base, u, q]), model.P0, model.C, base0, ref[:, None], 1.0)
+        assert r[:3] == pytest.approx(c.T_world_ee(q)[:3, 3] - ref, abs=1e-9)
+        assert r[3:] == pytest.approx(c.gravity_torque(q), abs=1e-9)
+        # The Jacobian against central differences of the grammar's chains in each length.
+        for j in range(4):
+            h = 1e-6
+            up, down = u.copy(), u.copy()
+            up[j] += h
+            down[j] -= h
+            fd = chain(lo + up * (hi - lo), base).gravity_torque(q) - chain(lo + down * (hi - lo), base).gravity_torque(q)
+            assert J[3:, 3 + j] == pytest.approx(fd / (2 * h), rel=1e-5, abs=1e-6)
+
+
+def test_refinement_turns_a_scara_topology_into_the_zero_torque_design() -> None:
+    # Vertical first link, then three horizontal links on vertical axes: at the right base and
+    # lengths every target of Target-3 is reachable with zero torque. From a proposal 3.8 m off,
+    # the refined design, evaluated by the IK alone, reaches every target within 1 mm.
+    task, g = _target3()
+    links = ("link_pz/origin/axis_z0", "link_px/origin/axis_z0", "link_px/origin/axis_z0", "link_px@origin")
+    proposal = cf.Design(Derivation("axis_z0", links, (0.3, 0.3, 0.3, 0.3)), (0.0, 0.0, -0.5))
+    before = cf.evaluate_design(g, task, proposal)
+    refined = refine_design(g, task, proposal, 1e-3)
+    after = cf.evaluate_design(g, task, refined)
+    assert before.e_x > 1.0
+    assert after.feasible and max(t.error for t in after.targets) < 1e-3 and after.e_tau < 1e-6
+    low, high = np.array(task.base_ranges).T
+    assert np.all(low - 1e-12 <= refined.base_xyz) and np.all(np.array(refined.base_xyz) <= high + 1e-12)
+    assert all(0.1 - 1e-12 <= v <= 0.6 + 1e-12 for v in refined.derivation.lengths)
+
+
+def test_without_continuous_lengths_only_the_base_moves() -> None:
+    task = cf.load_task(ROOT / "examples" / "lighting.toml")
+    g = Grammar(load_catalog(task.catalog_path))
+    for seed in range(50):  # the first random 3-joint derivation that does not overlap at the box centre
+        proposal = cf.Design(g.random(np.random.default_rng(seed), 3), (-0.5, 0.0, -0.5))
+        before = cf.evaluate_design(g, task, proposal)
+        if before.feasible:
+            break
+    refined = refine_design(g, task, proposal, 1e-6)
+    after = cf.evaluate_design(g, task, refined)
+    assert refined.derivation == proposal.derivation and refined.base_xyz != proposal.base_xyz
+    assert after.e_x < before.e_x
