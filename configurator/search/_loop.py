@@ -42,8 +42,8 @@ class MirroredLoop:
             catch: tuple[type[BaseException], ...] = (Exception,), callbacks: Sequence[Callback] = ()) -> None:
         """Like ``study.optimize``: a callback may call ``study.stop()`` to end after this trial.
 
-        An exception in ``catch`` fails its trial alone; any other ends the loop and propagates
-        (the trial it interrupted is not written: the storage holds finished trials only).
+        An exception in ``catch`` fails its trial alone; any other is recorded as the trial's
+        failure, ends the loop and propagates (as in ``study.optimize``).
         """
         storage, study_id = self.study._storage, self.study._study_id
         # study.stop() is allowed only inside an optimize loop; it sets _stop_flag (Optuna 5.x).
@@ -60,6 +60,11 @@ class MirroredLoop:
                     values = objective(trial)
                 except catch:
                     state = TrialState.FAIL
+                except BaseException:
+                    # As study.optimize: the interrupted trial is recorded as failed, then the error goes on.
+                    frozen = self.mirror.tell(trial, None, state=TrialState.FAIL, skip_if_finished=False)
+                    storage.create_new_trial(study_id, template_trial=frozen)
+                    raise
                 started = time.perf_counter()
                 frozen = self.mirror.tell(trial, values, state=state, skip_if_finished=False)
                 trial_id = storage.create_new_trial(study_id, template_trial=frozen)
