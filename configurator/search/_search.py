@@ -14,13 +14,19 @@ import optuna
 
 from grammar import Grammar
 
-from ..evaluation._candidate import CandidateResult, evaluate_design
+from ..evaluation._candidate import CandidateResult, evaluate_design, refine_design
 from ..evaluation._design import Design
 from ._space import DesignSpace
 from ..task._task import Task
 
 #: User attributes each trial carries (read back by results and recording).
-ATTR_DESIGN, ATTR_RESULT, ATTR_EVAL_SECONDS = "design", "result", "eval_seconds"
+#: ``design`` is the design as evaluated (refined); ``proposal`` the key of what the sampler proposed.
+ATTR_DESIGN, ATTR_RESULT, ATTR_EVAL_SECONDS, ATTR_PROPOSAL = "design", "result", "eval_seconds", "proposal"
+
+#: "tpe" the project's search (TPE over the grammar with fits reused, CasADi refining base and
+#: lengths, one storage write a trial); "tpe-plain" the search before issue 12 (multivariate
+#: grouped TPESampler through study.optimize, no refinement); "tpe-default" TPESampler(); baselines.
+SAMPLERS = ("tpe", "tpe-plain", "tpe-default", "random", "nsga2")
 
 
 class CandidateFailed(Exception):
@@ -35,6 +41,10 @@ def make_sampler(kind: str, seed: int) -> optuna.samplers.BaseSampler:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
         if kind == "tpe":
+            from ._sampler import RefitTPE
+
+            return RefitTPE(seed=seed)
+        if kind == "tpe-plain":
             return optuna.samplers.TPESampler(seed=seed, multivariate=True, group=True)
         if kind == "tpe-default":
             return optuna.samplers.TPESampler(seed=seed)
@@ -42,29 +52,40 @@ def make_sampler(kind: str, seed: int) -> optuna.samplers.BaseSampler:
             return optuna.samplers.RandomSampler(seed=seed)
         if kind == "nsga2":
             return optuna.samplers.NSGAIISampler(seed=seed)
-    raise ValueError(f"sampler must be one of tpe, tpe-default, random, nsga2; got {kind!r}")
+    raise ValueError(f"sampler must be one of {', '.join(SAMPLERS)}; got {kind!r}")
 
 
 class Objective:
-    """Optuna objective for one task; keeps a cache of designs already evaluated."""
+    """Optuna objective for one task; keeps a cache of designs already evaluated.
 
-    def __init__(self, task: Task, grammar: Grammar, known: dict[str, CandidateResult] | None = None) -> None:
+    With ``sampler`` "tpe" every proposal is refined (kinematics._refine) before it is evaluated;
+    the refined design is what the trial records and what the sampler is told the objectives of.
+    """
+
+    def __init__(self, task: Task, grammar: Grammar, known: dict[str, tuple[Design, CandidateResult]] | None = None,
+                 sampler: str = "tpe") -> None:
         self.task = task
         self.grammar = grammar
-        self.space = DesignSpace(grammar, task)
-        self.cache: dict[str, CandidateResult] = dict(known or {})
+        refine = sampler == "tpe"
+        self.space = DesignSpace(grammar, task, refine=refine, propose_continuous=not refine)
+        # Proposal key -> (the design as evaluated, i.e. refined, and its result).
+        self.cache: dict[str, tuple[Design, CandidateResult]] = dict(known or {})
 
     def __call__(self, trial: optuna.Trial) -> tuple[float, float]:
-        design = self.space.suggest(trial)
+        design, weight = self.space.suggest(trial)
         started = time.perf_counter()
-        key = design.key()
-        result = self.cache.get(key)
-        if result is None:
+        key = design.key() if weight is None else f"{design.key()}|{weight:.3g}"
+        hit = self.cache.get(key)
+        if hit is None:
+            if weight is not None:
+                design = refine_design(self.grammar, self.task, design, weight)
             result = evaluate_design(self.grammar, self.task, design)
-            self.cache[key] = result
+            self.cache[key] = (design, result)
         else:
+            design, result = hit
             trial.set_user_attr("duplicate", True)
         trial.set_user_attr(ATTR_DESIGN, design.to_json())
+        trial.set_user_attr(ATTR_PROPOSAL, key)
         trial.set_user_attr(ATTR_RESULT, result.to_json())
         trial.set_user_attr(ATTR_EVAL_SECONDS, time.perf_counter() - started)
         if not result.ok:
@@ -75,10 +96,12 @@ class Objective:
         return result.e_x, result.e_tau
 
 
-def known_results(study: optuna.Study) -> dict[str, CandidateResult]:
+def known_results(study: optuna.Study) -> dict[str, tuple[Design, CandidateResult]]:
     """Designs the study has already evaluated, so a resumed run does not evaluate them twice."""
     out = {}
     for t in study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.FAIL)):
         if ATTR_DESIGN in t.user_attrs and ATTR_RESULT in t.user_attrs:
-            out[Design.from_json(t.user_attrs[ATTR_DESIGN]).key()] = CandidateResult.from_json(t.user_attrs[ATTR_RESULT])
+            design = Design.from_json(t.user_attrs[ATTR_DESIGN])
+            key = t.user_attrs.get(ATTR_PROPOSAL, design.key())
+            out[key] = (design, CandidateResult.from_json(t.user_attrs[ATTR_RESULT]))
     return out

@@ -46,7 +46,7 @@ class SearchSettings:
 
     storage: str | None = None  # an Optuna RDB URL; None: a journal file in the run folder
     workers: int = 1
-    sampler: str | None = None  # None: the task's; else "tpe", "tpe-default", "random", "nsga2"
+    sampler: str | None = None  # None: the task's; else one of search._search.SAMPLERS
 
 
 def process_seed(task_seed: int, number: int) -> int:
@@ -113,8 +113,13 @@ def optimize(task: Task, storage: optuna.storages.BaseStorage, sampler: str, see
     from ._search import CandidateFailed, Objective, known_results, make_sampler
 
     study = create_study(task, storage, make_sampler(sampler, seed))
-    objective = Objective(task, Grammar(load_catalog(task.catalog_path)), known_results(study))
-    study.optimize(_owned(objective), n_trials=trials, catch=(CandidateFailed,), callbacks=callbacks)
+    objective = Objective(task, Grammar(load_catalog(task.catalog_path)), known_results(study), sampler)
+    if sampler == "tpe-plain":  # the search before issue 12, kept for comparison
+        study.optimize(_owned(objective), n_trials=trials, catch=(CandidateFailed,), callbacks=callbacks)
+    else:
+        from ._loop import MirroredLoop
+
+        MirroredLoop(study).run(_owned(objective), trials, (CandidateFailed,), callbacks)
     return study
 
 
