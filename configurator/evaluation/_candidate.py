@@ -166,8 +166,8 @@ def refine_design(grammar: Grammar, task: Task, design: Design, weight: float) -
     except GrammarError:
         return design
     chain = assembly.chain().with_payload(task.payload)
-    if check_overlaps(assembly, chain=chain).violation > 0.0 or any(
-            t.rotation is not None or t.axis is not None for t in task.targets):
+    if _overlaps_at_zero(assembly, chain, task) or any(t.rotation is not None or t.axis is not None
+                                                        for t in task.targets):
         return design
     ranges = [None if v is None else grammar.attachment_of(link).length
               for link, v in zip(design.derivation.links, design.derivation.lengths)]
@@ -184,7 +184,12 @@ def refine_design(grammar: Grammar, task: Task, design: Design, weight: float) -
         refined_assembly = build(grammar, refined)
     except GrammarError:
         return design
-    return design if check_overlaps(refined_assembly).violation > 0.0 else refined
+    return design if _overlaps_at_zero(refined_assembly, refined_assembly.chain(), task) else refined
+
+
+def _overlaps_at_zero(assembly: Assembly, chain: SerialChain, task: Task) -> bool:
+    """The zero-posture rule of :func:`evaluate_design`: parts with each other or the environment."""
+    return posture_check(assembly, chain, task.environment).report(np.zeros(chain.dof)).violation > 0.0
 
 
 def _resolve(value: float) -> float:
