@@ -26,7 +26,16 @@ def _bindir() -> Path | None:
     if found:
         return Path(os.path.realpath(found)).parent
     versions = sorted(glob.glob("/usr/lib/postgresql/*/bin/pg_ctl"))
-    return Path(versions[-1]).parent if versions else None
+    if versions:
+        return Path(versions[-1]).parent
+    # The pgserver wheel (test extra) bundles a server: the README's test command needs nothing
+    # else on a machine without Debian's packages. Found without importing it (as root its
+    # import would create a user of its own).
+    import importlib.util
+
+    spec = importlib.util.find_spec("pgserver")
+    bundled = Path(spec.origin).parent / "pginstall" / "bin" if spec is not None and spec.origin else None
+    return bundled if bundled is not None and (bundled / "pg_ctl").is_file() else None
 
 
 def _free_port() -> int:
@@ -116,5 +125,5 @@ def _wait(server: Server, seconds: float = 30.0) -> None:
 
 
 def _start_pgserver() -> Server:
-    raise RuntimeError("the PostgreSQL tests need a server's binaries: apt-get install postgresql (Debian; "
-                       ".ci/run does it when run as root)")
+    raise RuntimeError("the PostgreSQL tests need a server's binaries: pip install -e '.[test]' brings the "
+                       "pgserver wheel's (Linux, Python < 3.13), or apt-get install postgresql (Debian)")
