@@ -25,6 +25,9 @@ from ..task._target import Target
 
 #: How far from orthonormal a target rotation may be [-] (entries of R^T R - I).
 ROTATION_TOLERANCE = 1e-6
+#: A target counts as reached when the position error is below this [m] (the benchmarks'
+#: success criterion; the recording's green/red and its opening design use it too).
+REACHED_TOLERANCE = 1e-3
 
 
 @dataclass(frozen=True, eq=False)
@@ -57,8 +60,8 @@ class Evaluation:
 
     @property
     def reached(self) -> np.ndarray:
-        """(T,) bool: position error below 1 mm (the benchmarks' success criterion)."""
-        return self.error < 1e-3
+        """(T,) bool: position error below :data:`REACHED_TOLERANCE`."""
+        return self.error < REACHED_TOLERANCE
 
 
 def _failed(reason: str, targets: int, dof: int) -> Evaluation:

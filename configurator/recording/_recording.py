@@ -1,35 +1,11 @@
-"""The run's Rerun recording: every candidate of the study, browsable on the ``trial`` timeline.
+"""The run's Rerun recording: every candidate of the study on the ``trial`` timeline and the
+final front on the ``pareto`` timeline, opening paused on the design a person most likely wants.
 
 :func:`record_run` writes ``candidates.rrd`` from all finished trials of the study, so a resumed
 study's recording holds the old trials and the new ones; it writes a temporary file and renames
 it into place. The same study gives the same recording: no wall-clock timeline, no start-time
-property, a recording id made from the task and study names.
-
-Entity layout (the names are the constants below); everything temporal is on the sequence
-timeline ``trial`` (the Optuna trial number):
-
-- ``world/targets``, ``world/base_region`` (static): the task's targets (labelled ``target k``)
-  and the box of allowed base positions.
-- ``world/candidate``, cleared (recursively) at every trial before anything else, so a candidate
-  with fewer parts leaves nothing of an earlier one:
-
-  - ``pose_<k>``: the parts as boxes in their posture at target ``k`` (1-based, as the target
-    labels): one box per catalog box of each part instance;
-  - ``pose_zero`` instead, when the IK did not run (overlapping or failed designs): the zero
-    posture, the overlapping parts in red;
-  - ``errors``: a line from each target to the point reached (green within 1 mm, else red);
-    ``reached``: those points; ``base``: where the base stands.
-
-- ``instructions``: one markdown document per trial: a summary (joints, E_x, E_tau, or why the
-  candidate was rejected) and its assembly instructions.
-- ``front/candidates``: one point per feasible trial in (E_x, E_tau), coloured by joint count;
-  the blueprint shows it from -inf to the time cursor. ``front/pareto`` and ``front/staircase``:
-  the non-dominated set after each trial, ``front/current``: the trial at the cursor (the
-  blueprint shows these at the cursor only). ``front/axes``, ``front/ticks`` (static): axes
-  labelled in physical units. Both objectives are divided by the reference point (1.1 x the
-  worst feasible value in the study) so the plot is square; E_tau points up.
-- ``history/e_x``, ``history/e_tau`` (per feasible trial) and ``history/hypervolume`` (after
-  every trial, as a fraction of the reference box): time series.
+property, a recording id made from the task and study names. The entities and the layout are
+described in ``_layout``; the opening rule in ``_front``.
 
 Cost: the per-trial data is gathered in numpy arrays and sent with one ``send_columns`` call per
 entity and batch of :data:`BATCH_TRIALS` trials, not one ``log`` call per entity and trial. What
@@ -39,234 +15,101 @@ layout) is made once per derivation (``_scene._Derived``): a search revisits man
 
 from __future__ import annotations
 
-import functools
 import os
-import sys
 import uuid
 from pathlib import Path
-from typing import Any, Iterable, Sequence
+from typing import Any, Sequence
 
 import numpy as np
 import optuna
 import rerun as rr
-import rerun.blueprint as rrb
 
 from grammar import Derivation, Grammar, GrammarError
 
 from ..evaluation._candidate import CandidateResult, build
 from ..evaluation._design import Design
-from ..results._results import TrialRecord, record_of, records
-from ._scene import (
-    TARGET_COLOR,
-    REGION_COLOR,
-    AXES_COLOR,
-    JOINT_COLORS,
-    POINT_UI,
-    FRONT_UI,
-    CURRENT_UI,
-    LINE_UI,
-    MARK_UI,
-    _BOX_FILL,
-    _JOINT_PACKED,
-    _OVERLAP_PACKED,
-    _TARGET_PACKED,
-    _MISSED_PACKED,
-    _FRONT_PACKED,
-    _BASE_PACKED,
-    quaternions_xyzw,  # noqa: F401 (read from here by the tests)
-    Geometry,
-    _Derived,
-    _Rows,
-    _Front,
-    plot_xy,
-    TIMELINE,
-)
+from ..evaluation._evaluate import REACHED_TOLERANCE
+from ..results._results import TrialRecord, records
 from ..task._task import Task
 from .._files import RECORDING_NAME
+from . import _layout as L
+from ._documents import OPENING_RULE, candidate_summary, run_summary
+from ._static import log_static
+from ._front import RunningFront, Window, final_front, opening_design, reference_point, staircase
+from ._scene import (
+    CURRENT_UI, FRONT_UI, LINE_UI, MARK_UI, POINT_UI, PARETO_TIMELINE, TIMELINE, _BASE_PACKED, _BOX_FILL,
+    _FRONT_PACKED, _JOINT_PACKED, _MISSED_PACKED, _OVERLAP_PACKED, _TARGET_PACKED, Geometry, _Derived, _Rows,
+    colliding_parts,
+    quaternions_xyzw,  # noqa: F401 (read from here by the tests)
+)
 
 APPLICATION_ID = "configurator"
 
-WORLD = "world"
-TARGETS = "world/targets"
-BASE_REGION = "world/base_region"
-CANDIDATE = "world/candidate"
-POSE = "world/candidate/pose_{k}"  # k = 1, 2, ...: the target number
-POSE_ZERO = "world/candidate/pose_zero"
-ERRORS = "world/candidate/errors"
-REACHED = "world/candidate/reached"
-BASE = "world/candidate/base"
-INSTRUCTIONS = "instructions"
-FRONT = "front"
-FRONT_CANDIDATES = "front/candidates"
-FRONT_PARETO = "front/pareto"
-FRONT_STAIRCASE = "front/staircase"
-FRONT_CURRENT = "front/current"
-FRONT_AXES = "front/axes"
-FRONT_TICKS = "front/ticks"
-HISTORY_E_X = "history/e_x"
-HISTORY_E_TAU = "history/e_tau"
-HISTORY_HYPERVOLUME = "history/hypervolume"
-
 #: Trials gathered before their columns are sent (bounds memory and chunk size).
 BATCH_TRIALS = 256
-#: A target counts as reached within this position error [m] (as ``Evaluation.reached``).
-REACHED_TOLERANCE = 1e-3
-#: Axis ticks of the front, as fractions of the reference point.
-TICKS = (0.0, 0.25, 0.5, 0.75, 1.0)
 #: Derivations whose boxes and document are kept (a search revisits many of them; some 40 kB each).
 DERIVATIONS_KEPT = 1024
 
 
-@functools.cache
-def _pose_paths(targets: int) -> tuple[str, ...]:
-    return tuple(POSE.format(k=k) for k in range(1, targets + 1))
+def _joint_color(joints: int) -> np.ndarray:
+    return _JOINT_PACKED[(joints - 1) % len(_JOINT_PACKED)][None]
 
 
-def reference_point(rows: Iterable[tuple[CandidateResult, bool]]) -> tuple[float, float]:
-    """1.1 x the worst feasible (E_x, E_tau) (1 for an objective that is 0 throughout)."""
-    feasible = [r for r, ok in rows if ok]
-    worst = [max((getattr(r, k) for r in feasible), default=0.0) for k in ("e_x", "e_tau")]
-    return (1.1 * worst[0] if worst[0] > 0.0 else 1.0, 1.1 * worst[1] if worst[1] > 0.0 else 1.0)
+class Recorder:
+    """Gathers the rows of trials (``trial``) and front steps (``pareto``) entity by entity and
+    sends them in batches. ``places``: trial number -> place on the final front (1-based)."""
 
-
-def blueprint() -> rrb.Blueprint:
-    """The default layout: scrubbing the ``trial`` timeline browses the candidates.
-
-    Left: the candidate at each target in 3D, above the histories of E_x, E_tau and the
-    hypervolume. Right: the front (every candidate up to the cursor, the front and the candidate
-    at the cursor) above the candidate's summary and assembly instructions.
-    """
-    up_to_cursor = rrb.VisibleTimeRange(
-        TIMELINE, start=rrb.TimeRangeBoundary.infinite(), end=rrb.TimeRangeBoundary.cursor_relative()
-    )
-    at_cursor = rrb.VisibleTimeRanges(
-        timeline=TIMELINE, start=rrb.TimeRangeBoundary.cursor_relative(), end=rrb.TimeRangeBoundary.cursor_relative()
-    )
-    front = rrb.Spatial2DView(
-        origin=FRONT,
-        name="Pareto front (E_x right, E_tau up)",
-        time_ranges=up_to_cursor,
-        visual_bounds=rrb.VisualBounds2D(x_range=[-0.15, 1.15], y_range=[-1.15, 0.15]),
-        overrides={f"/{p}": at_cursor for p in (FRONT_PARETO, FRONT_STAIRCASE, FRONT_CURRENT)},
-    )
-    histories = rrb.Horizontal(
-        rrb.TimeSeriesView(origin=HISTORY_E_X, name="E_x [m]"),
-        rrb.TimeSeriesView(origin=HISTORY_E_TAU, name="E_tau [N m]"),
-        rrb.TimeSeriesView(origin=HISTORY_HYPERVOLUME, name="hypervolume / reference box"),
-    )
-    return rrb.Blueprint(
-        rrb.Horizontal(
-            rrb.Vertical(rrb.Spatial3DView(origin=WORLD, name="Candidate at each target"), histories, row_shares=[3, 1]),
-            rrb.Vertical(front, rrb.TextDocumentView(origin=INSTRUCTIONS, name="Candidate"), row_shares=[1, 1]),
-            column_shares=[3, 2],
-        ),
-        rrb.TimePanel(timeline=TIMELINE),
-    )
-
-
-def _log_static(rec: rr.RecordingStream, task: Task, reference: tuple[float, float]) -> None:
-    positions = np.array([t.position for t in task.targets], dtype=float).reshape(-1, 3)
-    rec.log(WORLD, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
-    rec.log(
-        TARGETS,
-        rr.Points3D(positions, radii=MARK_UI, colors=TARGET_COLOR,
-                    labels=[f"target {k}" for k in range(1, len(positions) + 1)], show_labels=len(positions) <= 12),
-        static=True,
-    )
-    lo = np.array([r[0] for r in task.base_ranges], dtype=float)
-    hi = np.array([r[1] for r in task.base_ranges], dtype=float)
-    rec.log(
-        BASE_REGION,
-        rr.Boxes3D(centers=[(lo + hi) / 2], half_sizes=[(hi - lo) / 2], colors=REGION_COLOR,
-                   fill_mode=rr.components.FillMode.MajorWireframe, labels=["allowed base positions"],
-                   show_labels=False),
-        static=True,
-    )
-    rec.log(FRONT_AXES, rr.LineStrips2D([[(0.0, -1.0), (0.0, 0.0), (1.0, 0.0)]], colors=AXES_COLOR, radii=LINE_UI),
-            static=True)
-    ticks, labels = [], []
-    for f in TICKS:
-        ticks.append((f, 0.04))
-        labels.append(f"{f * reference[0]:.3g}")
-        if f > 0.0:
-            ticks.append((-0.06, -f))
-            labels.append(f"{f * reference[1]:.3g}")
-    ticks += [(1.0, 0.1), (0.0, -1.07)]
-    labels += ["E_x [m]", "E_tau [N m]"]
-    rec.log(FRONT_TICKS, rr.Points2D(ticks, labels=labels, radii=-1.0, colors=AXES_COLOR, show_labels=True), static=True)
-    rec.log(HISTORY_E_X, rr.SeriesPoints(names="E_x [m]", colors=JOINT_COLORS[0], marker_sizes=2.0), static=True)
-    rec.log(HISTORY_E_TAU, rr.SeriesPoints(names="E_tau [N m]", colors=JOINT_COLORS[3], marker_sizes=2.0), static=True)
-    rec.log(HISTORY_HYPERVOLUME, rr.SeriesLines(names="hypervolume", colors=JOINT_COLORS[2]), static=True)
-
-
-def summary(record: TrialRecord) -> str:
-    """The markdown head of a trial's document: what it is and how it scored, or why not."""
-    design, result, feasible = record.design, record.result, record.feasible
-    lines = [f"## Trial {record.number}", ""]
-    if design is None or result is None:
-        return "\n".join(lines + [f"No design recorded (trial {record.state.lower()})."])
-    base = ", ".join(f"{v:.3f}" for v in design.base_xyz)
-    lines += [f"- joints: {design.joints}", f"- base at ({base}) m"]
-    if not result.ok:
-        lines += [f"- **failed**: {result.reason}"]
-    elif result.violation > 0.0:
-        pairs = "; ".join(f"{a} / {b} ({1000 * d:.1f} mm)" for a, b, d in result.overlaps)
-        lines += [f"- **rejected, parts overlap** ({1000 * result.violation:.1f} mm beyond the allowance): {pairs}",
-                  "- shown in the zero posture, the overlapping parts in red"]
-    else:
-        reached = sum(1 for t in result.targets if t.error < REACHED_TOLERANCE)
-        lines += [f"- E_x = {result.e_x:.4f} m ({reached} of {len(result.targets)} targets within 1 mm)",
-                  f"- E_tau = {result.e_tau:.3f} N m"]
-        if result.rating_excess > 0.0:
-            lines += [f"- above a module's rated torque by {result.rating_excess:.2f} N m"]
-        if not feasible:
-            lines += ["- not on the front: outside the modules' ratings, which this task requires"]
-    return "\n".join(lines)
-
-
-class _Recorder:
-    """Gathers the trials' rows entity by entity and sends them in batches."""
-
-    def __init__(self, rec: rr.RecordingStream, task: Task, grammar: Grammar, reference: tuple[float, float]) -> None:
-        self.rec, self.task, self.grammar = rec, task, grammar
-        self.front = _Front(reference)
-        self.rows: dict[str, _Rows] = {}
+    def __init__(self, rec: rr.RecordingStream, task: Task, grammar: Grammar, window: Window,
+                 reference: tuple[float, float], places: dict[int, int] | None = None) -> None:
+        self.rec, self.task, self.grammar, self.window = rec, task, grammar, window
+        self.front = RunningFront(reference)
+        self.places = places or {}
+        self.rows: dict[tuple[str, str], _Rows] = {}
         self.pending = 0
         self._front_rows: tuple[dict[str, Any], dict[str, Any]] | None = None
         self.derived: dict[Derivation, _Derived | None] = {}
 
-    def _row(self, path: str, archetype: Any) -> _Rows:
-        if path not in self.rows:
-            self.rows[path] = _Rows(archetype)
-        return self.rows[path]
+    def _row(self, path: str, archetype: Any, timeline: str = TIMELINE) -> _Rows:
+        if (timeline, path) not in self.rows:
+            self.rows[(timeline, path)] = _Rows(archetype)
+        return self.rows[(timeline, path)]
 
     def flush(self) -> None:
-        # The root's Clear goes first: a clear and data at the same trial are ordered by row id.
-        for path in sorted(self.rows, key=lambda p: p != CANDIDATE):
-            self.rows[path].send(self.rec, path)
+        # The root's Clear goes first: a clear and data at the same time are ordered by row id.
+        for timeline, path in sorted(self.rows, key=lambda key: key[1] != L.CANDIDATE):
+            self.rows[(timeline, path)].send(self.rec, path, timeline)
         self.pending = 0
 
     def add(self, record: TrialRecord) -> None:
-        n, task = record.number, self.task
-        design, result, feasible = record.design, record.result, record.feasible
-        self._row(CANDIDATE, rr.Clear).add(n, 0, per_row={"is_recursive": True})
-        derived = None
-        if design is not None:
-            derived = self._derived(design)
-            self._row(BASE, rr.Points3D).add(n, 1, positions=np.array([design.base_xyz], dtype=float),
-                                             colors=_BASE_PACKED[None], radii=np.array([MARK_UI]))
-        if derived is not None and result is not None:
-            self._parts(n, derived.geometry, design.base_xyz, result)
-        text = summary(record)
-        if derived is not None:
-            text += "\n\n" + derived.instructions(design.base_xyz, f"{task.name}: trial {n}")
-        elif design is not None:
-            text += "\n\nNo assembly: the design does not derive in this catalog."
-        self._row(INSTRUCTIONS, rr.TextDocument).add(n, 0, per_row={"text": text, "media_type": rr.MediaType.MARKDOWN})
-        self._front(n, design, result, feasible)
+        """One trial on the ``trial`` timeline: the candidate and the front so far."""
+        self._candidate(TIMELINE, record.number, record)
+        self._front_progress(record)
         self.pending += 1
         if self.pending >= BATCH_TRIALS:
             self.flush()
+
+    def add_step(self, step: int, record: TrialRecord, note: str = "") -> None:
+        """One design of the final front at ``step`` of the ``pareto`` timeline (``note`` heads its document)."""
+        self._candidate(PARETO_TIMELINE, step, record, note)
+        self._current(PARETO_TIMELINE, step, record)
+
+    def _candidate(self, timeline: str, t: int, record: TrialRecord, note: str = "") -> None:
+        design, result = record.design, record.result
+        self._row(L.CANDIDATE, rr.Clear, timeline).add(t, 0, per_row={"is_recursive": True})
+        derived = None
+        if design is not None:
+            derived = self._derived(design)
+            self._row(L.BASE, rr.Points3D, timeline).add(t, 1, positions=np.array([design.base_xyz], dtype=float),
+                                                         colors=_BASE_PACKED[None], radii=np.array([MARK_UI]))
+        if derived is not None and result is not None:
+            self._parts(timeline, t, derived.geometry, design.base_xyz, result)
+        text = note + candidate_summary(record, self.places.get(record.number), len(self.places))
+        if derived is not None:
+            text += "\n\n" + derived.instructions(design.base_xyz, f"{self.task.name}: trial {record.number}")
+        elif design is not None:
+            text += "\n\nNo assembly: the design does not derive in this catalog."
+        self._row(L.INSTRUCTIONS, rr.TextDocument, timeline).add(
+            t, 0, per_row={"text": text, "media_type": rr.MediaType.MARKDOWN})
 
     def _derived(self, design: Design) -> _Derived | None:
         """The derivation's boxes and document, made once per derivation; None if it does not derive."""
@@ -281,71 +124,96 @@ class _Recorder:
             self.derived[key] = None if assembly is None else _Derived(assembly, self.task.payload)
         return self.derived[key]
 
-    def _parts(self, n: int, geometry: Geometry, base_xyz: Sequence[float], result: CandidateResult) -> None:
+    def _parts(self, timeline: str, t: int, geometry: Geometry, base_xyz: Sequence[float], result: CandidateResult) -> None:
         if result.targets:
-            q = np.array([t.q for t in result.targets], dtype=float)
-            paths = _pose_paths(len(result.targets))
-            highlight: set[str] = set()
+            q = np.array([tr.q for tr in result.targets], dtype=float)
+            paths = [L.PARTS.format(k=k) for k in range(1, len(result.targets) + 1)]
+            red = [colliding_parts(tr) for tr in result.targets]
         else:
-            q, paths = np.zeros((1, geometry.dof)), [POSE_ZERO]
-            highlight = {name for a, b, _ in result.overlaps for name in (a, b)}
+            q, paths = np.zeros((1, geometry.dof)), [L.ZERO_PARTS]
+            red = [{name for a, b, _ in result.overlaps for name in (a, b)}]
         if len(geometry):
             T = geometry.box_poses(q, base_xyz)
-            colors = geometry.colors
-            if highlight:
-                colors = np.where([name in highlight for name in geometry.names], _OVERLAP_PACKED, colors).astype(np.uint32)
-            for path, T_k in zip(paths, T):  # the rows turn the rotations into quaternions when sent
-                self._row(path, rr.Boxes3D).add(
-                    n, len(geometry), per_row={"fill_mode": _BOX_FILL},
+            for path, T_k, names in zip(paths, T, red):  # the rows turn the rotations into quaternions when sent
+                colors = geometry.colors
+                if names:
+                    colors = np.where([n in names for n in geometry.names], _OVERLAP_PACKED, colors).astype(np.uint32)
+                self._row(path, rr.Boxes3D, timeline).add(
+                    t, len(geometry), per_row={"fill_mode": _BOX_FILL, "show_labels": False},
                     centers=T_k[:, :3, 3], half_sizes=geometry.half_sizes, rotations=T_k[:, :3, :3], colors=colors,
                     labels=geometry.labels,
                 )
-        if result.targets:
-            targets = np.array([t.position for t in result.targets], dtype=float)
-            reached = np.array([t.reached for t in result.targets], dtype=float)
-            ok = np.array([t.error < REACHED_TOLERANCE for t in result.targets])
-            colors = np.where(ok, _TARGET_PACKED, _MISSED_PACKED).astype(np.uint32)
-            # One (targets, 2, 3) array of strips: Rerun converts an array at once, a list strip by strip.
-            self._row(ERRORS, rr.LineStrips3D).add(n, len(targets), strips=np.stack([targets, reached], axis=1),
-                                                   colors=colors, radii=np.full(len(targets), LINE_UI))
-            self._row(REACHED, rr.Points3D).add(n, len(targets), positions=reached, colors=colors,
-                                                radii=np.full(len(targets), POINT_UI))
+        for k, tr in enumerate(result.targets, start=1):
+            ok = tr.error < REACHED_TOLERANCE
+            color = (_TARGET_PACKED if ok else _MISSED_PACKED)[None]
+            strip = np.array([[tr.position, tr.reached]], dtype=float)
+            self._row(L.ERROR.format(k=k), rr.LineStrips3D, timeline).add(
+                t, 1, strips=strip, colors=color, radii=np.array([LINE_UI]))
+            self._row(L.REACHED.format(k=k), rr.Points3D, timeline).add(
+                t, 1, per_row={"show_labels": False}, positions=strip[:, 1], colors=color, radii=np.array([POINT_UI]),
+                labels=[f"reached, {1000 * tr.error:.2f} mm from target {k}"])
 
-    def _front(self, n: int, design: Design | None, result: CandidateResult | None, feasible: bool) -> None:
-        front = self.front
-        current = self._row(FRONT_CURRENT, rr.Points2D)
-        if feasible:
-            assert design is not None and result is not None
-            xy = plot_xy([(result.e_x, result.e_tau)], front.reference)
-            color = _JOINT_PACKED[(design.joints - 1) % len(_JOINT_PACKED)][None]
-            label = f"trial {n}: {design.joints} joints, E_x {result.e_x:.4g} m, E_tau {result.e_tau:.4g} N m"
-            self._row(FRONT_CANDIDATES, rr.Points2D).add(
+    def _current(self, timeline: str, t: int, record: TrialRecord) -> None:
+        """The point of the trial at the cursor, ringed and labelled with its trial number."""
+        current = self._row(L.FRONT_CURRENT, rr.Points2D, timeline)
+        if record.feasible:
+            xy = self.window.plot_xy([(record.result.e_x, record.result.e_tau)])
+            current.add(t, 1, per_row={"draw_order": 1.5, "show_labels": True}, positions=xy,
+                        colors=_FRONT_PACKED[None], radii=np.array([CURRENT_UI]), labels=[f"trial {record.number}"])
+        else:
+            current.add(t, 0, per_row={"draw_order": 1.5, "show_labels": True}, positions=np.zeros((0, 2)),
+                        colors=np.zeros(0, np.uint32), radii=np.zeros(0), labels=[])
+
+    def _front_progress(self, record: TrialRecord) -> None:
+        n, front = record.number, self.front
+        self._current(TIMELINE, n, record)
+        if record.feasible:
+            result = record.result
+            label = f"trial {n}: {record.joints} joints, E_x {result.e_x:.4g} m, E_tau {result.e_tau:.4g} N m"
+            self._row(L.FRONT_CANDIDATES, rr.Points2D).add(
                 n, 1, per_row={"show_labels": False, "draw_order": 2.0},
-                positions=xy, colors=color, radii=np.array([POINT_UI]), labels=[label])
-            current.add(n, 1, per_row={"draw_order": 1.5}, positions=xy, colors=color, radii=np.array([CURRENT_UI]))
-            self._row(HISTORY_E_X, rr.Scalars).add(n, 0, per_row={"scalars": result.e_x})
-            self._row(HISTORY_E_TAU, rr.Scalars).add(n, 0, per_row={"scalars": result.e_tau})
+                positions=self.window.plot_xy([(result.e_x, result.e_tau)]), colors=_joint_color(record.joints),
+                radii=np.array([POINT_UI]), labels=[label])
+            self._row(L.HISTORY_E_X, rr.Scalars).add(n, 0, per_row={"scalars": result.e_x})
+            self._row(L.HISTORY_E_TAU, rr.Scalars).add(n, 0, per_row={"scalars": result.e_tau})
             if front.add(result.e_x, result.e_tau, n):
                 self._front_rows = None
-        else:
-            current.add(n, 0, per_row={"draw_order": 1.5}, positions=np.zeros((0, 2)), colors=np.zeros(0, np.uint32),
-                        radii=np.zeros(0))
         # Re-logged at every trial, changed or not: the blueprint shows it at the cursor only.
         if self._front_rows is None:
-            xy = front.plot()
-            stairs = np.empty((max(2 * len(xy) - 1, 0), 2))
-            stairs[0::2] = xy
-            stairs[1::2, 0], stairs[1::2, 1] = xy[1:, 0], xy[:-1, 1]
-            self._front_rows = (
-                {"positions": xy, "colors": np.full(len(xy), _FRONT_PACKED, np.uint32), "radii": np.full(len(xy), FRONT_UI),
-                 "labels": [f"trial {t}" for t in front.trials]},
-                {"strips": [stairs] if len(xy) > 1 else [], "colors": np.full(int(len(xy) > 1), _FRONT_PACKED, np.uint32)},
-            )
+            self._front_rows = self._front_points(front.points, front.trials)
         points, strips = self._front_rows
-        self._row(FRONT_PARETO, rr.Points2D).add(n, len(points["positions"]), per_row={"show_labels": False, "draw_order": 1.0},
-                                                 **points)
-        self._row(FRONT_STAIRCASE, rr.LineStrips2D).add(n, len(strips["strips"]), per_row={"draw_order": 0.5}, **strips)
-        self._row(HISTORY_HYPERVOLUME, rr.Scalars).add(n, 0, per_row={"scalars": front.hypervolume})
+        self._row(L.FRONT_PARETO, rr.Points2D).add(n, len(points["positions"]), per_row={"show_labels": False, "draw_order": 1.0},
+                                                   **points)
+        self._row(L.FRONT_STAIRCASE, rr.LineStrips2D).add(n, len(strips["strips"]), per_row={"draw_order": 0.5}, **strips)
+        self._row(L.HISTORY_HYPERVOLUME, rr.Scalars).add(n, 0, per_row={"scalars": front.hypervolume})
+
+    def _front_points(self, points: Sequence[tuple[float, float]], trials: Sequence[int]) -> tuple[dict, dict]:
+        xy = self.window.plot_xy(points)
+        return (
+            {"positions": xy, "colors": np.full(len(xy), _FRONT_PACKED, np.uint32), "radii": np.full(len(xy), FRONT_UI),
+             "labels": [f"trial {t}" for t in trials]},
+            {"strips": [staircase(xy)] if len(xy) > 1 else [], "colors": np.full(int(len(xy) > 1), _FRONT_PACKED, np.uint32)},
+        )
+
+    def add_final_front(self, rows: Sequence[TrialRecord], front: Sequence[TrialRecord]) -> None:
+        """The ``pareto`` timeline: at step 1 every feasible candidate and the final front (seen
+        at every step), the front's designs at steps 1..n and the opening design at n + 1."""
+        feasible = [r for r in rows if r.feasible]
+        if not front:
+            return
+        self._row(L.FRONT_CANDIDATES, rr.Points2D, PARETO_TIMELINE).add(
+            1, len(feasible), per_row={"show_labels": False, "draw_order": 2.0},
+            positions=self.window.plot_xy([(r.result.e_x, r.result.e_tau) for r in feasible]),
+            colors=np.concatenate([_joint_color(r.joints) for r in feasible]), radii=np.full(len(feasible), POINT_UI),
+            labels=[f"trial {r.number}: {r.joints} joints" for r in feasible])
+        points, strips = self._front_points([(r.result.e_x, r.result.e_tau) for r in front], [r.number for r in front])
+        self._row(L.FRONT_PARETO, rr.Points2D, PARETO_TIMELINE).add(
+            1, len(front), per_row={"show_labels": False, "draw_order": 1.0}, **points)
+        self._row(L.FRONT_STAIRCASE, rr.LineStrips2D, PARETO_TIMELINE).add(
+            1, len(strips["strips"]), per_row={"draw_order": 0.5}, **strips)
+        for k, record in enumerate(front, start=1):
+            self.add_step(k, record)
+        self.add_step(len(front) + 1, opening_design(front), f"**The opening design**: {OPENING_RULE}.\n\n")
 
 
 def recording_id(task: Task, study: optuna.Study) -> str:
@@ -353,65 +221,15 @@ def recording_id(task: Task, study: optuna.Study) -> str:
     return str(uuid.uuid5(uuid.NAMESPACE_URL, f"configurator/{task.name}/{study.study_name}"))
 
 
-def _spawn_or_warn() -> str | None:
-    """A live viewer's URL, or None (and a warning) when none can start: the file is written anyway."""
-    from .._errors import ConfiguratorError
-    from ._view import spawn_viewer
-
-    try:
-        return spawn_viewer()
-    except ConfiguratorError as exc:
-        print(f"configurator: no live viewer: {exc}; writing the recording only", file=sys.stderr)
-        return None
-
-
-class LiveRecording:
-    """An Optuna callback that streams every finished trial to a live viewer at ``url``.
-
-    The saved recording scales the front by the study's worst feasible point, known only at the
-    end; live, the scale is fixed by the first feasible candidate (x 2), so later points may
-    fall outside the unit box. Only the trials of this process are streamed.
-    """
-
-    def __init__(self, url: str, task: Task, grammar: Grammar) -> None:
-        self.task, self.grammar, self.url = task, grammar, url
-        self.rec: rr.RecordingStream | None = None
-        self.recorder: _Recorder | None = None
-        self.waiting: list[TrialRecord] = []
-
-    def _start(self, study: optuna.Study, reference: tuple[float, float]) -> None:
-        rec = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id(self.task, study), send_properties=False)
-        rec.set_log_time_enabled(False)
-        rec.set_sinks(rr.GrpcSink(self.url), default_blueprint=blueprint())
-        rec.send_recording_name(f"{self.task.name} (live)")
-        _log_static(rec, self.task, reference)
-        self.rec, self.recorder = rec, _Recorder(rec, self.task, self.grammar, reference)
-
-    def __call__(self, study: optuna.Study, trial: optuna.trial.FrozenTrial) -> None:
-        row = record_of(trial, self.task.within_rating)
-        if self.recorder is None:
-            # Candidates before the first feasible one wait for the front's scale.
-            self.waiting.append(row)
-            if not row.feasible:
-                return
-            self._start(study, (2.0 * max(row.result.e_x, 1e-3), 2.0 * max(row.result.e_tau, 1e-3)))
-            rows, self.waiting = self.waiting, []
-        else:
-            rows = [row]
-        for r in rows:
-            self.recorder.add(r)
-        self.recorder.flush()
-
-    def close(self) -> None:
-        if self.rec is not None:
-            self.rec.flush()
-            self.rec.disconnect()
-
-
-def live_recording(task: Task, grammar: Grammar) -> LiveRecording | None:
-    """A live stream to a (spawned) viewer, or None with a warning when no viewer can start."""
-    url = _spawn_or_warn()
-    return None if url is None else LiveRecording(url, task, grammar)
+def framed_points(task: Task, grammar: Grammar, record: TrialRecord | None) -> np.ndarray:
+    """What the camera frames [m]: the targets and the opening design's parts at every posture."""
+    points = [np.array([t.position for t in task.targets], dtype=float).reshape(-1, 3)]
+    if record is not None and record.result is not None and record.result.targets:
+        geometry = Geometry(build(grammar, record.design), task.payload)
+        q = np.array([t.q for t in record.result.targets], dtype=float)
+        T = geometry.box_poses(q, record.design.base_xyz)
+        points += [T[..., :3, 3].reshape(-1, 3), np.array([record.design.base_xyz], dtype=float)]
+    return np.vstack(points)
 
 
 def record_run(run_dir: Path, task: Task, grammar: Grammar, study: optuna.Study, spawn: bool = False) -> Path:
@@ -420,27 +238,34 @@ def record_run(run_dir: Path, task: Task, grammar: Grammar, study: optuna.Study,
     With ``spawn`` the recording also streams to a native Rerun viewer (started if none listens
     on the default port).
     """
+    from ._live import spawn_or_warn
+
     run_dir = Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
     path = run_dir / RECORDING_NAME
     tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
     rows = records(study, task.within_rating)
-    reference = reference_point((r.result, r.feasible) for r in rows if r.result is not None)
+    front = final_front(rows)
+    opening = opening_design(front)
+    window = Window.around([(r.result.e_x, r.result.e_tau) for r in front])
 
     rec = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id(task, study), send_properties=False)
     rec.set_log_time_enabled(False)
-    layout = blueprint()
+    layout = L.blueprint(len(task.targets), L.camera(framed_points(task, grammar, opening)),
+                         PARETO_TIMELINE if front else TIMELINE)
     try:
-        url = _spawn_or_warn() if spawn else None
+        url = spawn_or_warn() if spawn else None
         if url is not None:
             rec.set_sinks(rr.FileSink(str(tmp)), rr.GrpcSink(url), default_blueprint=layout)
         else:
             rec.save(tmp, default_blueprint=layout)
         rec.send_recording_name(f"{task.name}: {len(rows)} trials")
-        _log_static(rec, task, reference)
-        recorder = _Recorder(rec, task, grammar, reference)
+        log_static(rec, task, window, run_summary(task, rows, front))
+        recorder = Recorder(rec, task, grammar, window, reference_point(rows),
+                            {r.number: k for k, r in enumerate(front, start=1)})
         for row in rows:
             recorder.add(row)
+        recorder.add_final_front(rows, front)
         recorder.flush()
         rec.flush()
     except BaseException:
@@ -450,3 +275,10 @@ def record_run(run_dir: Path, task: Task, grammar: Grammar, study: optuna.Study,
     rec.disconnect()
     os.replace(tmp, path)
     return path
+
+
+def live_recording(task: Task, grammar: Grammar):  # noqa: ANN201 (a LiveRecording or None)
+    """A live stream to a (spawned) viewer, or None with a warning when no viewer can start."""
+    from ._live import live_recording as live
+
+    return live(task, grammar)

@@ -1,6 +1,7 @@
 """What the recording draws: colours, box geometry posed at many postures, what a derivation
-gives at any base position (its boxes and its assembly instructions), the front, and per-entity
-rows batched into Rerun columns. Entity paths and the layout live in ``_recording``."""
+gives at any base position (its boxes and its assembly instructions), and per-entity rows
+batched into Rerun columns. Entity paths and the layout live in ``_layout``, the front plot in
+``_front``."""
 
 from __future__ import annotations
 
@@ -15,15 +16,19 @@ from grammar import AssemblyDocument, read_document
 
 #: The sequence timeline every candidate is logged on (the Optuna trial number).
 TIMELINE = "trial"
+#: The sequence timeline of the final front: steps 1..n the front in order of E_x, step n + 1
+#: the opening design (see ``_front.opening_design``), where the viewer comes to rest.
+PARETO_TIMELINE = "pareto"
 
 #: Colours (RGB) of the 3D scene.
 MODULE_COLOR = (70, 110, 180)
 ATTACHMENT_COLOR = (235, 160, 50)
 BASE_COLOR = (120, 120, 120)
-OVERLAP_COLOR = (230, 30, 30)
+OVERLAP_COLOR = (230, 30, 30)  # overlapping or colliding parts
+ENVIRONMENT_COLOR = (150, 120, 90, 110)  # obstacles and the mounting surface
 TARGET_COLOR = (40, 200, 90)
 MISSED_COLOR = (230, 60, 40)
-REGION_COLOR = (150, 150, 150)
+REGION_COLOR = (205, 205, 205)  # faint: the base box is context, not the subject
 AXES_COLOR = (160, 160, 160)
 FRONT_COLOR = (20, 20, 20)
 #: Colours of joint counts 1, 2, ... on the front (then repeating).
@@ -183,7 +188,7 @@ class _Rows:
         for key, value in (per_row or {}).items():
             self.per_row[key].append(value)
 
-    def send(self, rec: rr.RecordingStream, path: str) -> None:
+    def send(self, rec: rr.RecordingStream, path: str, timeline: str = TIMELINE) -> None:
         if not self.times:
             return
         columns: list[Any] = []
@@ -197,7 +202,7 @@ class _Rows:
             columns += list(self.archetype.columns(**joined).partition(self.lengths))
         if self.per_row:
             columns += list(self.archetype.columns(**self.per_row))
-        rec.send_columns(path, indexes=[rr.TimeColumn(TIMELINE, sequence=self.times)], columns=columns)
+        rec.send_columns(path, indexes=[rr.TimeColumn(timeline, sequence=self.times)], columns=columns)
         self._reset()
 
 
@@ -207,48 +212,8 @@ def _concatenate(values: list[Any]) -> Any:
     return [x for v in values for x in v]
 
 
-class _Front:
-    """The non-dominated feasible points so far, against a fixed reference point."""
-
-    def __init__(self, reference: tuple[float, float]) -> None:
-        self.reference = reference
-        self.points: list[tuple[float, float]] = []  # in (E_x, E_tau) order
-        self.trials: list[int] = []
-        self.hypervolume = 0.0  # fraction of the reference box
-
-    def add(self, e_x: float, e_tau: float, trial: int) -> bool:
-        """Add a point; True when the front changed."""
-        e_x, e_tau = float(e_x), float(e_tau)
-        if any(x <= e_x and t <= e_tau and (x < e_x or t < e_tau) for x, t in self.points):
-            return False
-        # The new point is on the front: it drops the points it dominates (duplicates stay, as in
-        # _pareto.non_dominated) and goes after those that come before it in (E_x, E_tau) order.
-        kept = [i for i, (x, t) in enumerate(self.points) if not (e_x <= x and e_tau <= t and (e_x < x or e_tau < t))]
-        at = sum(1 for i in kept if self.points[i] <= (e_x, e_tau))
-        order = kept[:at] + [-1] + kept[at:]
-        self.points = [self.points[i] if i >= 0 else (e_x, e_tau) for i in order]
-        self.trials = [self.trials[i] if i >= 0 else trial for i in order]
-        ref = self.reference
-        self.hypervolume = _front_hypervolume(self.points, ref) / (ref[0] * ref[1])
-        return True
-
-    def plot(self) -> np.ndarray:
-        """The front in plot coordinates, in order of E_x."""
-        return plot_xy(self.points, self.reference)
-
-
-def _front_hypervolume(front: list[tuple[float, float]], reference: tuple[float, float]) -> float:
-    """_pareto.hypervolume of a front in (E_x, E_tau) order, the same sums in the same order."""
-    ref_x, ref_tau = float(reference[0]), float(reference[1])
-    area, previous = 0.0, ref_tau
-    for x, t in front:
-        if x < ref_x and t < ref_tau:
-            area += (ref_x - x) * (previous - t)
-            previous = t
-    return float(area)
-
-
-def plot_xy(points: np.ndarray, reference: tuple[float, float]) -> np.ndarray:
-    """(E_x, E_tau) rows in the front's plot coordinates: divided by the reference, E_tau up
-    (the 2D view's y axis points down)."""
-    return np.asarray(points, dtype=float).reshape(-1, 2) / np.array([reference[0], -reference[1]])
+def colliding_parts(target_result: Any) -> set[str]:
+    """Names of the parts that collide at one target's posture (with each other or with the
+    environment): the part names of the target result's colliding pairs, if it has any."""
+    pairs: Iterable[Sequence[Any]] = getattr(target_result, "collisions", ()) or ()
+    return {str(name) for pair in pairs for name in tuple(pair)[:2]}

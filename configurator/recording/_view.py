@@ -2,11 +2,12 @@
 
 The viewer is the ``rerun`` executable the ``rerun-sdk`` package installs next to this Python.
 ``--web`` serves the viewer's offline web build (shipped in the wheel) on 127.0.0.1 instead of
-opening a window: ``rerun --serve-web --web-viewer-port P --bind 127.0.0.1 FILE``.
-
-Both listen on 127.0.0.1 only (``--bind``); the web build is served from the wheel, so no network
-is needed. The served page is ``http://127.0.0.1:P/?url=rerun+http://127.0.0.1:9876/proxy``
-(URL-encoded): the viewer's gRPC server on Rerun's default port 9876 holds the recording.
+opening a window, and serves the recording as a file beside it (:func:`serve_web`): the page is
+``http://127.0.0.1:P/?url=<http://127.0.0.1:F/candidates.rrd>``. A file, not a stream:
+``rerun --serve-web FILE`` would stream the recording over gRPC, and the viewer would treat it
+as live and follow it; a file plays once to the end of its timeline and stops there, on the
+opening design (``_layout.time_panel``). Everything listens on 127.0.0.1 only and needs no
+network. Ctrl-C stops the web viewer's process and the file server.
 
 Usage data: the Rerun viewer sends anonymous usage statistics unless told otherwise. Every viewer
 this package starts runs with ``CI=1`` in its environment, which Rerun honours by turning its
@@ -18,12 +19,17 @@ Rerun settings. ``rerun analytics disable`` turns them off for good; set
 from __future__ import annotations
 
 import argparse
+import functools
+import http.server
 import os
+import signal
 import shutil
 import socket
 import subprocess
 import sys
+import threading
 import time
+import urllib.parse
 from pathlib import Path
 
 from .._errors import ConfiguratorError
@@ -63,17 +69,100 @@ def recording_path(run_dir: str | Path) -> Path:
     return path
 
 
-def viewer_command(path: Path, web: bool = False, port: int = 9090) -> list[str]:
-    """The viewer's command line; its servers listen on 127.0.0.1 only."""
-    command = [rerun_executable()]
-    if web:
-        command += ["--serve-web", "--web-viewer-port", str(port)]
-    return command + ["--bind", LOCALHOST, str(path)]
+#: What to tell a user whose browser has no WebGPU (or a software one that crashes on it).
+WEBGL_HINT = "a blank or crashed page (no WebGPU in this browser): open this one instead, which renders with WebGL:"
 
 
-def web_url(port: int) -> str:
-    """The page of the served web viewer, connected to the recording it serves."""
-    return f"http://{LOCALHOST}:{port}/?url=rerun%2Bhttp%3A%2F%2F{LOCALHOST}%3A{VIEWER_PORT}%2Fproxy"
+def viewer_command(path: Path) -> list[str]:
+    """The native viewer's command line; its server listens on 127.0.0.1 only."""
+    return [rerun_executable(), "--bind", LOCALHOST, str(path)]
+
+
+def web_viewer_command(port: int, grpc_port: int) -> list[str]:
+    """The web viewer's server (the page only, no recording) on 127.0.0.1: ``port`` for the page,
+    ``grpc_port`` for the gRPC server it always starts (not Rerun's default, which a live
+    ``solve --spawn`` viewer may hold)."""
+    return [rerun_executable(), "--serve-web", "--web-viewer-port", str(port), "--port", str(grpc_port),
+            "--bind", LOCALHOST]
+
+
+def web_url(port: int, file_url: str, webgl: bool = False) -> str:
+    """The web viewer's page opening the recording at ``file_url``, with WebGL instead of WebGPU
+    when ``webgl``."""
+    return f"http://{LOCALHOST}:{port}/?url={urllib.parse.quote(file_url, safe='')}" + ("&renderer=webgl" if webgl else "")
+
+
+class _FileHandler(http.server.SimpleHTTPRequestHandler):
+    """Serves the one recording file, readable from the viewer's page on another port (CORS)."""
+
+    def end_headers(self) -> None:
+        self.send_header("Access-Control-Allow-Origin", "*")
+        super().end_headers()
+
+    def log_message(self, format: str, *args: object) -> None:  # noqa: A002 (the base class's name)
+        pass
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind((LOCALHOST, 0))
+        return s.getsockname()[1]
+
+
+def serve_web(path: Path, port: int, ready: threading.Event | None = None) -> int:
+    """Serve ``path`` and the web viewer until Ctrl-C (or the viewer's server exits), then stop
+    both; prints the page's URL and the WebGL fallback. ``ready`` is set once both listen."""
+    if _listening(port):
+        raise ConfiguratorError(f"--port {port} is already in use on {LOCALHOST}; choose another with --port")
+    directory = str(path.resolve().parent)
+    files = http.server.ThreadingHTTPServer((LOCALHOST, 0), functools.partial(_FileHandler, directory=directory))
+    threading.Thread(target=files.serve_forever, daemon=True).start()
+    viewer = None
+    try:
+        viewer = subprocess.Popen(web_viewer_command(port, free_port()), env=viewer_env(), stdin=subprocess.DEVNULL,
+                                  stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True)
+        deadline = time.monotonic() + 30
+        while not _listening(port):
+            if viewer.poll() is not None:
+                message = viewer.stderr.read().decode(errors="replace").strip().splitlines() if viewer.stderr else []
+                raise ConfiguratorError(f"the Rerun web viewer exited at start (status {viewer.returncode})"
+                                        + (f": {message[-1]}" if message else ""))
+            if time.monotonic() > deadline:
+                raise ConfiguratorError(f"the Rerun web viewer did not listen on port {port} within 30 s")
+            time.sleep(0.1)
+        file_url = f"http://{LOCALHOST}:{files.server_address[1]}/{urllib.parse.quote(path.name)}"
+        print(f"serving {path} (a file, not a stream: the viewer comes to rest on the opening design); Ctrl-C stops\n"
+              f"  {web_url(port, file_url)}\n"
+              f"{WEBGL_HINT}\n  {web_url(port, file_url, webgl=True)}", flush=True)
+        if ready is not None:
+            ready.set()
+        try:
+            viewer.wait()
+        except KeyboardInterrupt:
+            pass
+        return 0
+    finally:
+        if viewer is not None:
+            _stop(viewer)
+        files.shutdown()
+        files.server_close()
+
+
+def _stop(process: subprocess.Popen) -> None:
+    """End a process started in its own session, and its children (the rerun wrapper starts the
+    viewer binary): SIGINT to the group, then SIGKILL if it does not go."""
+    for sig in (signal.SIGINT, signal.SIGKILL):
+        try:
+            os.killpg(process.pid, sig)
+        except ProcessLookupError:
+            break
+        try:
+            process.wait(timeout=10)
+            break
+        except subprocess.TimeoutExpired:
+            continue
+    if process.stderr is not None:
+        process.stderr.close()
 
 
 def view_command(args: argparse.Namespace) -> int:
@@ -83,13 +172,11 @@ def view_command(args: argparse.Namespace) -> int:
     port = int(getattr(args, "port", 9090))
     if web and not 0 < port < 65536:
         raise ConfiguratorError(f"--port must be a TCP port (1..65535), got {port}")
-    if not web:
-        require_display()
-    command = viewer_command(path, web, port)
     if web:
-        print(f"serving {path}: open {web_url(port)} (Ctrl-C to stop)", file=sys.stderr)
+        return serve_web(path, port)
+    require_display()
     try:
-        return subprocess.run(command, env=viewer_env(), check=False).returncode
+        return subprocess.run(viewer_command(path), env=viewer_env(), check=False).returncode
     except KeyboardInterrupt:
         return 0
 

@@ -103,14 +103,22 @@ def known_results(study: optuna.Study) -> dict[str, CandidateResult]:
     return out
 
 
+#: The objectives' names as optuna-dashboard shows them (``study.set_metric_names``).
+METRIC_NAMES = ("E_x [m]", "E_tau [N m]")
+
+
 def create_study(task: Task, storage: optuna.storages.BaseStorage, sampler: optuna.samplers.BaseSampler) -> optuna.Study:
-    return optuna.create_study(
+    study = optuna.create_study(
         study_name=task.name,
         storage=storage,
         directions=["minimize", "minimize"],
         sampler=sampler,
         load_if_exists=True,
     )
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+        study.set_metric_names(list(METRIC_NAMES))
+    return study
 
 
 def _optimize(

@@ -16,6 +16,7 @@ import optuna
 import pytest
 from rerun.chunk import RrdReader
 
+from configurator.recording import _layout as L
 from configurator.recording import _recording as R
 from configurator.evaluation._candidate import build, evaluate_design
 from configurator.cli._cli import main
@@ -23,7 +24,7 @@ from configurator.evaluation._design import Design
 from configurator._errors import ConfiguratorError
 from configurator.search._search import ATTR_DESIGN, ATTR_RESULT
 from configurator.task._task import load_task
-from configurator.recording._view import recording_path, viewer_command, viewer_env
+from configurator.recording._view import recording_path, viewer_command, viewer_env, web_url, web_viewer_command
 from grammar import Derivation, Grammar, check_overlaps, derive, load_catalog
 
 TASK = """
@@ -96,15 +97,18 @@ def setup(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
             "run": run, "path": path, "rows": read_rows(path)}
 
 
-def read_rows(path: Path) -> dict[str, dict[int | None, list[dict[str, Any]]]]:
-    """entity -> trial (None for static) -> its rows, each {component: value} as Python lists."""
+def read_rows(path: Path, timeline: str = R.TIMELINE) -> dict[str, dict[int | None, list[dict[str, Any]]]]:
+    """entity -> time on ``timeline`` (None for static) -> its rows, each {component: value} as
+    Python lists; rows of chunks without that timeline are left out."""
     store = RrdReader(path).stream().collect()
     out: dict[str, dict[int | None, list[dict[str, Any]]]] = defaultdict(lambda: defaultdict(list))
     for chunk in store.stream().to_chunks():
+        if not chunk.is_static and timeline not in chunk.timeline_names:
+            continue
         table = chunk.to_record_batch().to_pydict()
-        names = [n for n in table if n != "rerun.controls.RowId" and n != R.TIMELINE]
+        names = [n for n in table if n != "rerun.controls.RowId" and n not in chunk.timeline_names]
         for i in range(chunk.num_rows):
-            time = None if chunk.is_static else table[R.TIMELINE][i]
+            time = None if chunk.is_static else table[timeline][i]
             out[chunk.entity_path.lstrip("/")][time].append({n: table[n][i] for n in names if table[n][i] is not None})
     return out
 
@@ -128,18 +132,18 @@ def test_file_replaced_atomically(setup: dict) -> None:
 
 def test_one_instruction_document_per_trial(setup: dict) -> None:
     rows, task = setup["rows"], setup["task"]
-    docs = rows[R.INSTRUCTIONS]
+    docs = rows[L.INSTRUCTIONS]
     assert sorted(docs) == list(range(len(setup["designs"])))
     for number in range(len(setup["designs"])):
-        doc = one(rows, R.INSTRUCTIONS, number)
+        doc = one(rows, L.INSTRUCTIONS, number)
         assert doc["TextDocument:media_type"] == ["text/markdown"]
         text = doc["TextDocument:text"][0]
         assert f"Trial {number}" in text
         assembled = number in (0, 1, 2, 5)  # the trials whose design derives
         assert (f"# {task.name}: trial {number}" in text) == assembled, text[:200]
-    assert "overlap" in one(rows, R.INSTRUCTIONS, 1)["TextDocument:text"][0]
-    assert "failed" in one(rows, R.INSTRUCTIONS, 3)["TextDocument:text"][0]
-    assert "No design recorded" in one(rows, R.INSTRUCTIONS, 4)["TextDocument:text"][0]
+    assert "overlap" in one(rows, L.INSTRUCTIONS, 1)["TextDocument:text"][0]
+    assert "failed" in one(rows, L.INSTRUCTIONS, 3)["TextDocument:text"][0]
+    assert "No design recorded" in one(rows, L.INSTRUCTIONS, 4)["TextDocument:text"][0]
 
 
 def test_boxes_per_pose_are_the_parts(setup: dict) -> None:
@@ -148,24 +152,27 @@ def test_boxes_per_pose_are_the_parts(setup: dict) -> None:
         result = setup["results"][number]
         chain = build(setup["grammar"], setup["designs"][number]).chain().with_payload(task.payload)
         for k, target in enumerate(result.targets, start=1):
-            boxes = one(rows, R.POSE.format(k=k), number)
+            boxes = one(rows, L.PARTS.format(k=k), number)
             assert len(boxes["Boxes3D:centers"]) == box_count(setup, number)
             # The centres are the chain's box poses at that target's joint angles.
             q = np.array(target.q)
             expected = [(T @ T_box)[:3, 3] for T, b in zip(chain.body_poses(q), chain.bodies) for _, T_box in b.boxes]
             assert np.allclose(boxes["Boxes3D:centers"], expected, atol=1e-5)
-        assert number not in rows[R.POSE_ZERO]
-        errors = one(rows, R.ERRORS, number)
-        assert len(errors["LineStrips3D:strips"]) == len(task.targets)
-        assert np.allclose([s[0] for s in errors["LineStrips3D:strips"]], [t.position for t in task.targets], atol=1e-6)
-        assert np.allclose([s[1] for s in errors["LineStrips3D:strips"]], [t.reached for t in result.targets], atol=1e-6)
+            assert boxes["Boxes3D:show_labels"] == [False]  # names on hover, not on screen
+            # One posture per entity: the error line from target k to the point reached, and that point.
+            (strip,) = one(rows, L.ERROR.format(k=k), number)["LineStrips3D:strips"]
+            assert np.allclose(strip, [task.targets[k - 1].position, target.reached], atol=1e-6)
+            (reached,) = one(rows, L.REACHED.format(k=k), number)["Points3D:positions"]
+            assert np.allclose(reached, target.reached, atol=1e-6)
+        assert number not in rows[L.ZERO_PARTS]
+        assert L.PARTS.format(k=len(task.targets) + 1) not in rows
 
 
 def test_overlapping_parts_in_red_at_zero_posture(setup: dict) -> None:
     rows, result = setup["rows"], setup["results"][1]
-    boxes = one(rows, R.POSE_ZERO, 1)
+    boxes = one(rows, L.ZERO_PARTS, 1)
     assert len(boxes["Boxes3D:centers"]) == box_count(setup, 1)
-    assert not any(1 in rows[R.POSE.format(k=k)] for k in range(1, 4))
+    assert not any(1 in rows[L.PARTS.format(k=k)] for k in range(1, 4))
     chain = build(setup["grammar"], setup["designs"][1]).chain()
     overlapping = {name for a, b, _ in result.overlaps for name in (a, b)}
     red = sum(len(b.boxes) for b in chain.bodies if b.name in overlapping)
@@ -175,42 +182,57 @@ def test_overlapping_parts_in_red_at_zero_posture(setup: dict) -> None:
 def test_clear_first_so_fewer_parts_leave_nothing(setup: dict) -> None:
     rows = setup["rows"]
     for number in range(len(setup["designs"])):
-        assert one(rows, R.CANDIDATE, number)["Clear:is_recursive"] == [True]
+        assert one(rows, L.CANDIDATE, number)["Clear:is_recursive"] == [True]
     # Trial 2 (2 joints, feasible) follows trial 1 (4 joints, overlapping): under the cleared
     # root, trial 2 has rows of its own for everything it shows, and pose_zero has none.
     assert box_count(setup, 2) < box_count(setup, 1)
-    under = {e for e in rows if e.startswith(R.CANDIDATE + "/") and 2 in rows[e]}
-    assert R.POSE_ZERO not in under and R.POSE.format(k=1) in under
+    under = {e for e in rows if e.startswith(L.CANDIDATE + "/") and 2 in rows[e]}
+    assert L.ZERO_PARTS not in under and L.PARTS.format(k=1) in under
     # Nothing at all for the trials that have no assembly, besides the base point.
-    assert {e for e in rows if e.startswith(R.CANDIDATE + "/") and 3 in rows[e]} == {R.BASE}
-    assert not {e for e in rows if e.startswith(R.CANDIDATE + "/") and 4 in rows[e]}
+    assert {e for e in rows if e.startswith(L.CANDIDATE + "/") and 3 in rows[e]} == {L.BASE}
+    assert not {e for e in rows if e.startswith(L.CANDIDATE + "/") and 4 in rows[e]}
+
+
+def brute_front(points: dict[int, tuple[float, float]]) -> list[int]:
+    """Trials no other point dominates, by comparing every pair; in (E_x, E_tau, trial) order."""
+    def dominated(a: tuple[float, float]) -> bool:
+        return any(b[0] <= a[0] and b[1] <= a[1] and b != a for b in points.values())
+    return sorted((n for n, p in points.items() if not dominated(p)), key=lambda n: (*points[n], n))
 
 
 def test_one_front_point_per_feasible_trial(setup: dict) -> None:
     rows, results = setup["rows"], setup["results"]
     feasible = sorted(n for n, r in results.items() if r.feasible)
-    assert sorted(rows[R.FRONT_CANDIDATES]) == feasible == [0, 2, 5]
-    worst = np.array([max(results[n].e_x for n in feasible), max(results[n].e_tau for n in feasible)]) * 1.1
-    worst[worst == 0.0] = 1.0
+    assert sorted(rows[L.FRONT_CANDIDATES]) == feasible == [0, 2, 5]
+    points = {n: (results[n].e_x, results[n].e_tau) for n in feasible}
+    front = brute_front(points)
+    # The plot's unit square is the final front's extent: its corners at (0, 0) and (1, -1).
+    lo = np.min([points[n] for n in front], axis=0)
+    span = np.ptp([points[n] for n in front], axis=0)
+    span = np.where(span > 0, span, np.maximum(0.1 * np.abs(lo), 1e-3))
     for n in feasible:
-        (xy,) = one(rows, R.FRONT_CANDIDATES, n)["Points2D:positions"]
-        assert np.allclose(xy, [results[n].e_x / worst[0], -results[n].e_tau / worst[1]], atol=1e-6)
+        (xy,) = one(rows, L.FRONT_CANDIDATES, n)["Points2D:positions"]
+        assert np.allclose(xy, [(points[n][0] - lo[0]) / span[0], -(points[n][1] - lo[1]) / span[1]], atol=1e-6)
     # The front is re-logged at every trial with the current non-dominated set.
-    assert sorted(rows[R.FRONT_PARETO]) == list(range(len(setup["designs"])))
-    last = one(rows, R.FRONT_PARETO, 5)["Points2D:labels"]
-    from configurator.results._pareto import non_dominated
-
-    expected = [feasible[i] for i in non_dominated([(results[n].e_x, results[n].e_tau) for n in feasible])]
-    assert sorted(last) == sorted(f"trial {n}" for n in expected)
-    assert sorted(t for t in rows[R.HISTORY_HYPERVOLUME] if t is not None) == list(range(len(setup["designs"])))
-    assert sorted(t for t in rows[R.HISTORY_E_X] if t is not None) == feasible
+    assert sorted(rows[L.FRONT_PARETO]) == list(range(len(setup["designs"])))
+    last = one(rows, L.FRONT_PARETO, 5)["Points2D:labels"]
+    assert last == [f"trial {n}" for n in front]
+    assert sorted(t for t in rows[L.HISTORY_HYPERVOLUME] if t is not None) == list(range(len(setup["designs"])))
+    assert sorted(t for t in rows[L.HISTORY_E_X] if t is not None) == feasible
+    # The hypervolume after the last trial, as a fraction of the reference box (1.1 x the worst
+    # feasible point): the union of the front's boxes, summed over the strips between their E_x.
+    ref = np.array([max(p[0] for p in points.values()), max(p[1] for p in points.values())]) * 1.1
+    xs = sorted({points[n][0] for n in front} | {ref[0]})
+    area = sum((b - a) * (ref[1] - min(points[n][1] for n in front if points[n][0] <= a)) for a, b in zip(xs, xs[1:]))
+    (value,) = one(rows, L.HISTORY_HYPERVOLUME, 5)["Scalars:scalars"]
+    assert value == pytest.approx(area / (ref[0] * ref[1]), rel=1e-9)
 
 
 def test_static_scene_and_blueprint(setup: dict) -> None:
     rows = setup["rows"]
-    targets = one(rows, R.TARGETS, None)["Points3D:positions"]
+    targets = one(rows, L.TARGETS, None)["Points3D:positions"]
     assert np.allclose(targets, [t.position for t in setup["task"].targets], atol=1e-6)
-    region = one(rows, R.BASE_REGION, None)
+    region = one(rows, L.BASE_REGION, None)
     assert np.allclose(region["Boxes3D:half_sizes"], [[0.15, 0.2, 0.0]], atol=1e-6)
     assert RrdReader(setup["path"]).blueprints(), "the default blueprint is in the file"
     assert not any("log_time" in str(c.timeline_names) for c in RrdReader(setup["path"]).stream().to_chunks())
@@ -231,7 +253,7 @@ def test_same_study_same_recording_and_resume_appends(setup: dict, tmp_path: Pat
         state=optuna.trial.TrialState.COMPLETE if result.ok else optuna.trial.TrialState.FAIL,
         user_attrs={ATTR_DESIGN: design.to_json(), ATTR_RESULT: result.to_json()}))
     rows = read_rows(R.record_run(tmp_path, setup["task"], setup["grammar"], resumed))
-    assert sorted(rows[R.INSTRUCTIONS]) == list(range(len(setup["designs"]) + 1))
+    assert sorted(rows[L.INSTRUCTIONS]) == list(range(len(setup["designs"]) + 1))
 
 
 def _content(rows: dict) -> dict:
@@ -264,10 +286,12 @@ def test_view_errors_and_command(tmp_path: Path, capsys: pytest.CaptureFixture[s
     assert err.count("\n") == 1 and err.startswith("configurator: ")
     assert main(["view", str(tmp_path), "--web"]) == 2
     (tmp_path / R.RECORDING_NAME).write_bytes(b"")
-    command = viewer_command(recording_path(tmp_path), web=True, port=9123)
-    assert Path(command[0]).name == "rerun" and command[-1] == str(tmp_path / R.RECORDING_NAME)
-    assert command[1:-1] == ["--serve-web", "--web-viewer-port", "9123", "--bind", "127.0.0.1"]
+    command = web_viewer_command(9123, 9124)
+    assert Path(command[0]).name == "rerun"
+    assert command[1:] == ["--serve-web", "--web-viewer-port", "9123", "--port", "9124", "--bind", "127.0.0.1"]
     assert viewer_command(tmp_path / R.RECORDING_NAME)[1:] == ["--bind", "127.0.0.1", str(tmp_path / R.RECORDING_NAME)]
+    url = web_url(9123, "http://127.0.0.1:5/candidates.rrd")
+    assert url == "http://127.0.0.1:9123/?url=http%3A%2F%2F127.0.0.1%3A5%2Fcandidates.rrd"
     assert "CI" in viewer_env() or "FORCE_RERUN_ANALYTICS" in viewer_env()
 
 
@@ -320,3 +344,184 @@ def test_view_without_a_display_is_one_line(setup: dict, monkeypatch: pytest.Mon
     assert main(["view", str(setup["run"])]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "no display" in err and "--web" in err
+
+
+def reaches_all(result: Any) -> bool:
+    return bool(result.targets) and max(t.error for t in result.targets) < 1e-3
+
+
+def test_pareto_timeline_steps_through_pareto_json(setup: dict) -> None:
+    """Steps 1..n pareto.json's overall front in order of E_x, step n + 1 the opening design."""
+    import json
+
+    from configurator.results._results import write_outputs
+
+    run = setup["run"].parent / "outputs"
+    front = json.loads(json.dumps(write_outputs(run, setup["task"], setup["grammar"], setup["study"])))
+    overall = sorted((d for d in front["designs"] if d["overall"]), key=lambda d: (d["e_x"], d["e_tau"], d["trial"]))
+    trials = [d["trial"] for d in overall]
+    assert trials == brute_front({n: (r.e_x, r.e_tau) for n, r in setup["results"].items() if r.feasible})
+    rows = read_rows(setup["path"], R.PARETO_TIMELINE)
+    assert sorted(rows[L.INSTRUCTIONS]) == list(range(1, len(trials) + 2))
+    # The opening design: the least E_tau among the designs reaching every target within 1 mm,
+    # else the least E_x.
+    results = setup["results"]
+    reaching = [n for n in trials if reaches_all(results[n])]
+    opening = min(reaching, key=lambda n: results[n].e_tau) if reaching else trials[0]
+    for step, trial in enumerate(trials + [opening], start=1):
+        text = one(rows, L.INSTRUCTIONS, step)["TextDocument:text"][0]
+        assert text.startswith(f"## Trial {trial}\n" if step <= len(trials) else "**The opening design**")
+        assert f"## Trial {trial}\n" in text
+        place = trials.index(trial) + 1
+        assert f"place {place} of {len(trials)}" in text
+        assert one(rows, L.FRONT_CURRENT, step)["Points2D:labels"] == [f"trial {trial}"]
+        # The 3D view shows that design: its parts at each target's posture.
+        for k, target in enumerate(results[trial].targets, start=1):
+            (reached,) = one(rows, L.REACHED.format(k=k), step)["Points3D:positions"]
+            assert np.allclose(reached, target.reached, atol=1e-6)
+        assert one(rows, L.CANDIDATE, step)["Clear:is_recursive"] == [True]
+    # The background of the plot at every step: every feasible candidate, the final front.
+    assert sorted(rows[L.FRONT_CANDIDATES]) == [1]
+    assert len(one(rows, L.FRONT_CANDIDATES, 1)["Points2D:positions"]) == 3
+    assert one(rows, L.FRONT_PARETO, 1)["Points2D:labels"] == [f"trial {n}" for n in trials]
+    # On the trial timeline, a candidate's document says whether it made the final front.
+    for n in range(len(setup["designs"])):
+        text = one(setup["rows"], L.INSTRUCTIONS, n)["TextDocument:text"][0]
+        if n in trials:
+            assert f"on the final front: place {trials.index(n) + 1} of {len(trials)}" in text
+        elif n != 4:
+            assert "not on the final front" in text
+
+
+def test_opening_design_rule() -> None:
+    """Against hand-made results: reaching every target beats a lower E_tau that misses one."""
+    from configurator.evaluation._candidate import CandidateResult, TargetResult
+    from configurator.recording._front import opening_design
+    from configurator.results._results import TrialRecord
+
+    def record(number: int, errors: list[float], e_tau: float) -> TrialRecord:
+        targets = tuple(TargetResult((0.0, 0.0, 0.0), (0.0,), (e, 0.0, 0.0), e, (0.0,)) for e in errors)
+        result = CandidateResult(True, 0.0, (), float(sum(errors)), e_tau, 0.0, targets)
+        return TrialRecord(number, "COMPLETE", None, result, {})
+
+    front = [record(1, [0.0, 0.0], 5.0), record(2, [0.0, 0.0009], 4.0), record(3, [0.0, 0.002], 1.0),
+             record(4, [0.5, 0.5], 0.0)]
+    assert opening_design(front).number == 2
+    assert opening_design(front[2:]).number == 3  # none reaches every target: the least E_x
+    assert opening_design([]) is None
+
+
+def blueprint_rows(path: Path, entity: str) -> list[tuple[bool, dict[str, Any]]]:
+    reader = RrdReader(path)
+    (store,) = reader.blueprints()
+    out = []
+    for chunk in reader.stream(store=store).to_chunks():
+        if chunk.entity_path == entity:
+            batch = chunk.to_record_batch()
+            names = [n for n in batch.schema.names if not n.startswith("rerun.controls") and n not in chunk.timeline_names]
+            out.append((chunk.is_static, {n: batch.column(n).to_pylist()[-1] for n in names}))
+    return out
+
+
+def test_blueprint_comes_to_rest_on_the_opening_design(setup: dict) -> None:
+    """The time panel is on ``pareto``, not looping: a file plays to the end of the timeline
+    and stops there, and the last step is the opening design (where it really opens is seen in
+    the browser: docs/screenshots.py)."""
+    import rerun.blueprint as rrb
+
+    merged = {k: v for _, r in blueprint_rows(setup["path"], "/time_panel") for k, v in r.items()}
+    assert merged["TimePanelBlueprint:timeline"] == ["pareto"]
+    assert merged["TimePanelBlueprint:loop_mode"] == [rrb.components.LoopMode.Off.value]
+    rows = read_rows(setup["path"], R.PARETO_TIMELINE)
+    last = max(rows[L.INSTRUCTIONS])
+    assert one(rows, L.INSTRUCTIONS, last)["TextDocument:text"][0].startswith("**The opening design**")
+
+
+def test_one_view_per_posture_framed_on_the_arm(setup: dict) -> None:
+    from configurator.recording._front import final_front, opening_design
+    from configurator.results._results import records
+
+    task = setup["task"]
+    views = [L.posture_view(k, None) for k in (1, 2)]
+    for k, view in enumerate(views, start=1):
+        contents = " ".join(str(c) for c in view.contents) if not isinstance(view.contents, str) else view.contents
+        assert f"target_{k}/" in contents and f"target_{3 - k}/" not in contents
+    opening = opening_design(final_front(records(setup["study"])))
+    points = R.framed_points(task, setup["grammar"], opening)
+    # Every framed point (targets, the opening design's boxes at every posture) is within 40 deg
+    # of the view axis, and the eye is no further than 3 x the framed extent.
+    eye = L.camera(points)
+    position = np.array(eye.position.as_arrow_array().to_pylist()[0])
+    look = np.array(eye.look_target.as_arrow_array().to_pylist()[0])
+    axis = (look - position) / np.linalg.norm(look - position)
+    for p in points:
+        to = (p - position) / np.linalg.norm(p - position)
+        assert np.degrees(np.arccos(np.clip(to @ axis, -1, 1))) < 40.0
+    extent = np.linalg.norm(np.ptp(points, axis=0))
+    assert np.linalg.norm(look - position) <= 3.0 * extent
+    assert all(np.allclose(p, t.position) for p, t in zip(points, task.targets))
+
+
+def test_run_summary_names_the_front_and_the_opening(setup: dict) -> None:
+    rows, results = setup["rows"], setup["results"]
+    text = one(rows, L.SUMMARY, None)["TextDocument:text"][0]
+    trials = brute_front({n: (r.e_x, r.e_tau) for n, r in results.items() if r.feasible})
+    assert text.startswith(f"# {setup['task'].name}\n")
+    assert f"{len(setup['designs'])} trials, 3 feasible, {len(trials)} designs on the final front" in text
+    table = [line for line in text.splitlines() if line.startswith("| ") and line[2].isdigit()]
+    assert [int(line.split("|")[2].strip(" *")) for line in table] == trials
+    assert "## Opens on trial" in text
+
+
+def test_study_names_its_objectives(setup: dict) -> None:
+    from configurator.search._search import create_study, make_sampler
+
+    storage = optuna.storages.InMemoryStorage()
+    create_study(setup["task"], storage, make_sampler("random", 0))
+    assert optuna.load_study(study_name=setup["task"].name, storage=storage).metric_names == ["E_x [m]", "E_tau [N m]"]
+
+
+def test_view_web_serves_the_file_until_ctrl_c(setup: dict, tmp_path: Path) -> None:
+    """`view --web` prints the page, serves the recording file beside the viewer, and stops
+    every process it started on Ctrl-C (SIGINT)."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import urllib.parse
+    import urllib.request
+
+    from configurator.recording._view import free_port
+
+    port = free_port()
+    root = Path(__file__).resolve().parents[2]
+    view = subprocess.Popen([sys.executable, "-m", "configurator", "view", str(setup["run"]), "--web", "--port", str(port)],
+                            cwd=root, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        lines = [view.stdout.readline() for _ in range(4)]
+        assert "Ctrl-C" in lines[0] and "WebGPU" in lines[2], lines
+        page, webgl = lines[1].strip(), lines[3].strip()
+        assert webgl == page + "&renderer=webgl"
+        target = urllib.parse.parse_qs(urllib.parse.urlsplit(page).query)["url"][0]
+        file_url = target
+        assert urllib.request.urlopen(file_url, timeout=30).read() == setup["path"].read_bytes()
+        assert urllib.request.urlopen(page, timeout=30).status == 200
+        assert viewer_processes(port), "the web viewer's server runs"
+    finally:
+        os.kill(view.pid, signal.SIGINT)
+        assert view.wait(timeout=30) == 0, view.stderr.read()
+    import socket
+
+    with socket.socket() as s:
+        assert s.connect_ex(("127.0.0.1", port)) != 0, "the web viewer still listens after Ctrl-C"
+    with pytest.raises(OSError):
+        urllib.request.urlopen(file_url, timeout=5)
+    assert not viewer_processes(port), "a viewer process outlived Ctrl-C"
+
+
+def viewer_processes(port: int) -> list[str]:
+    """Process ids whose command line is the web viewer's server on ``port``."""
+    import subprocess
+
+    found = subprocess.run(["pgrep", "-f", "--", f"--web-viewer-port {port} "], capture_output=True, text=True)
+    return found.stdout.split()

@@ -1,0 +1,109 @@
+"""The front as the recording shows it: the final front, the design it opens on, the plot window
+and the running front of the ``trial`` timeline.
+
+The final front is ``pareto.json``'s overall front (``results.pareto_designs``: feasible designs,
+each design once, non-dominated across joint counts), in order of E_x (then E_tau, then trial).
+
+**The opening design** (:func:`opening_design`): the least E_tau among the front's designs that
+reach every target within :data:`~configurator.evaluation._evaluate.REACHED_TOLERANCE`; when no
+design reaches every target, the least E_x. Ties go to the lower E_x, then the lower trial number.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple, Sequence
+
+import numpy as np
+
+from ..evaluation._evaluate import REACHED_TOLERANCE
+from ..results._pareto import hypervolume, non_dominated
+from ..results._results import TrialRecord, pareto_designs
+
+#: Margin around the front in the plot, as a fraction of its extent per axis.
+PLOT_MARGIN = 0.1
+
+
+def final_front(rows: Sequence[TrialRecord]) -> list[TrialRecord]:
+    """The overall non-dominated designs of ``pareto.json``, in order of E_x (place 1 first)."""
+    front = [r for r, overall in pareto_designs(rows) if overall]
+    return sorted(front, key=lambda r: (r.result.e_x, r.result.e_tau, r.number))
+
+
+def reaches_every_target(record: TrialRecord) -> bool:
+    targets = record.result.targets
+    return bool(targets) and all(t.error < REACHED_TOLERANCE for t in targets)
+
+
+def opening_design(front: Sequence[TrialRecord]) -> TrialRecord | None:
+    """The design the viewer opens on (the rule in the module docstring); None for no front."""
+    reaching = [r for r in front if reaches_every_target(r)]
+    if reaching:
+        return min(reaching, key=lambda r: (r.result.e_tau, r.result.e_x, r.number))
+    return min(front, key=lambda r: (r.result.e_x, r.result.e_tau, r.number), default=None)
+
+
+class Window(NamedTuple):
+    """The (E_x [m], E_tau [N m]) box the front plot shows as its unit square: (x0, t0) at the
+    lower left, (x0 + dx, t0 + dt) at the upper right; the margin lies outside it."""
+
+    x0: float
+    dx: float
+    t0: float
+    dt: float
+
+    @classmethod
+    def around(cls, points: Sequence[Sequence[float]]) -> "Window":
+        """The window spanning ``points`` (E_x, E_tau); a flat extent gets a width of its own."""
+        pts = np.asarray(points, dtype=float).reshape(-1, 2)
+        if len(pts) == 0:
+            return cls(0.0, 1.0, 0.0, 1.0)
+        lo, hi = pts.min(axis=0), pts.max(axis=0)
+        span = hi - lo
+        # One point (or a flat front): a tenth of its value, at least a millimetre / a milli-newton-metre.
+        span = np.where(span > 0.0, span, np.maximum(0.1 * np.abs(hi), 1e-3))
+        return cls(float(lo[0]), float(span[0]), float(lo[1]), float(span[1]))
+
+    def plot_xy(self, points: Sequence[Sequence[float]]) -> np.ndarray:
+        """(E_x, E_tau) rows in plot coordinates: the window is [0, 1] x [-1, 0], E_tau up (the 2D
+        view's y axis points down)."""
+        pts = np.asarray(points, dtype=float).reshape(-1, 2)
+        return np.stack([(pts[:, 0] - self.x0) / self.dx, -(pts[:, 1] - self.t0) / self.dt], axis=1)
+
+
+def reference_point(records: Sequence[TrialRecord]) -> tuple[float, float]:
+    """The hypervolume's reference: 1.1 x the worst feasible (E_x, E_tau) (1 for an objective
+    that is 0 throughout)."""
+    feasible = [r.result for r in records if r.feasible]
+    worst = [max((getattr(r, k) for r in feasible), default=0.0) for k in ("e_x", "e_tau")]
+    return (1.1 * worst[0] if worst[0] > 0.0 else 1.0, 1.1 * worst[1] if worst[1] > 0.0 else 1.0)
+
+
+class RunningFront:
+    """The non-dominated feasible points so far (``_pareto.non_dominated``) and their
+    hypervolume (``_pareto.hypervolume``) as a fraction of the reference box."""
+
+    def __init__(self, reference: tuple[float, float]) -> None:
+        self.reference = reference
+        self.points: list[tuple[float, float]] = []  # in (E_x, E_tau) order
+        self.trials: list[int] = []
+        self.hypervolume = 0.0
+
+    def add(self, e_x: float, e_tau: float, trial: int) -> bool:
+        """Add a point; True when the front changed."""
+        points, trials = self.points + [(float(e_x), float(e_tau))], self.trials + [trial]
+        kept = non_dominated(points)
+        if len(points) - 1 not in kept:
+            return False
+        kept.sort(key=lambda i: points[i])
+        self.points, self.trials = [points[i] for i in kept], [trials[i] for i in kept]
+        ref = self.reference
+        self.hypervolume = hypervolume(self.points, ref) / (ref[0] * ref[1])
+        return True
+
+
+def staircase(xy: np.ndarray) -> np.ndarray:
+    """The front's staircase through plot points in order of E_x (empty for fewer than 2)."""
+    stairs = np.empty((max(2 * len(xy) - 1, 0), 2))
+    stairs[0::2] = xy
+    stairs[1::2, 0], stairs[1::2, 1] = xy[1:, 0], xy[:-1, 1]
+    return stairs

@@ -1,0 +1,146 @@
+"""The recording's entity paths and the layout the viewer opens with.
+
+Entity layout (everything temporal is on the ``trial`` timeline, the Optuna trial number, and
+the front's designs once more on the ``pareto`` timeline: steps 1..n the final front in order
+of E_x, step n + 1 the opening design, where the viewer comes to rest):
+
+- ``world/targets``, ``world/base_region``, ``world/environment`` (static): the task's targets,
+  the box of allowed base positions (drawn faintly) and the environment (obstacles, mounting
+  surface) when the task has one.
+- ``world/candidate``, cleared (recursively) at every trial and step before anything else, so a
+  candidate with fewer parts leaves nothing of an earlier one:
+
+  - ``target_<k>/parts`` (k = 1, 2, ...: the target number): the parts as boxes in their posture
+    at target ``k``; ``target_<k>/error`` the line from the target to the point reached (green
+    within the reached tolerance, else red), ``target_<k>/reached`` that point. Parts colliding
+    at that posture are red.
+  - ``zero_posture/parts`` instead, when the IK did not run (overlapping designs): the zero
+    posture, the overlapping parts in red.
+  - ``base``: where the base stands.
+
+- ``instructions``: one markdown document per trial (and step): what it is, how it scored,
+  whether it is on the final front (place k of n in E_x order), then its assembly instructions.
+- ``summary`` (static): the run: the task, the final front with trial numbers, the opening design.
+- ``front/...``: the (E_x, E_tau) plot, ranged to the final front with a margin (``_front.Window``).
+- ``history/e_x``, ``history/e_tau``, ``history/hypervolume``: time series on ``trial``.
+
+The layout shows one posture at a time: one 3D view per target, as tabs, all with the same
+camera framed on the targets and the opening design. Labels are off (names on hover).
+"""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+import rerun as rr
+import rerun.blueprint as rrb
+
+from ._front import PLOT_MARGIN
+from ._scene import PARETO_TIMELINE, TIMELINE
+
+WORLD = "world"
+TARGETS = "world/targets"
+BASE_REGION = "world/base_region"
+ENVIRONMENT = "world/environment"
+CANDIDATE = "world/candidate"
+POSTURE = "world/candidate/target_{k}"  # k = 1, 2, ...: the target number
+PARTS = POSTURE + "/parts"
+ERROR = POSTURE + "/error"
+REACHED = POSTURE + "/reached"
+ZERO_PARTS = "world/candidate/zero_posture/parts"
+BASE = "world/candidate/base"
+INSTRUCTIONS = "instructions"
+SUMMARY = "summary"
+FRONT = "front"
+FRONT_CANDIDATES = "front/candidates"
+FRONT_PARETO = "front/pareto"
+FRONT_STAIRCASE = "front/staircase"
+FRONT_CURRENT = "front/current"
+FRONT_AXES = "front/axes"
+FRONT_TICKS = "front/ticks"
+HISTORY_E_X = "history/e_x"
+HISTORY_E_TAU = "history/e_tau"
+HISTORY_HYPERVOLUME = "history/hypervolume"
+
+#: The camera looks at the framed points from this direction (front right, above), z up.
+VIEW_DIRECTION = (1.0, -1.4, 0.8)
+#: Eye distance in radii of the framed points' bounding sphere (the default field of view).
+VIEW_DISTANCE = 2.6
+
+
+def camera(points: Sequence[Sequence[float]]) -> rrb.EyeControls3D | None:
+    """An orbiting eye that frames ``points`` [m] (the targets and the opening design's parts)."""
+    pts = np.asarray(points, dtype=float).reshape(-1, 3)
+    pts = pts[np.all(np.isfinite(pts), axis=1)]
+    if len(pts) == 0:
+        return None
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    centre, radius = 0.5 * (lo + hi), max(0.5 * float(np.linalg.norm(hi - lo)), 0.05)
+    direction = np.asarray(VIEW_DIRECTION) / np.linalg.norm(VIEW_DIRECTION)
+    return rrb.EyeControls3D(kind=rrb.Eye3DKind.Orbital, position=centre + VIEW_DISTANCE * radius * direction,
+                             look_target=centre, eye_up=(0.0, 0.0, 1.0))
+
+
+def time_panel(timeline: str) -> rrb.TimePanel:
+    """The time panel on ``timeline``, not looping, collapsed to its time bar.
+
+    Where the viewer opens (Rerun 0.46.1, measured in the web viewer): a blueprint cannot place
+    the time cursor, and a saved file plays from its start; ``TimePanelBlueprint:play_state``
+    (no longer a ``TimePanel`` argument) is not honoured while a file loads, and the web
+    viewer's ``#when=`` fragment applies to dataset URLs only, not to an ``.rrd`` over HTTP. A
+    file that is not looped stops, paused, at the end of the timeline: so the opening design is
+    the last step of ``pareto`` and the viewer comes to rest on it.
+    """
+    return rrb.TimePanel(timeline=timeline, loop_mode=rrb.components.LoopMode.Off, state="collapsed")
+
+
+def posture_view(k: int, eye: rrb.EyeControls3D | None) -> rrb.Spatial3DView:
+    """The 3D view of the candidate at target ``k``: the scene, its parts at that posture, the
+    error line and the point reached (and the zero posture of a design the IK did not reach)."""
+    contents = [f"+ /{TARGETS}", f"+ /{BASE_REGION}", f"+ /{ENVIRONMENT}/**", f"+ /{BASE}",
+                f"+ /{POSTURE.format(k=k)}/**", f"+ /{ZERO_PARTS}"]
+    return rrb.Spatial3DView(origin=WORLD, contents=contents, name=f"target {k}", eye_controls=eye)
+
+
+def blueprint(targets: int, eye: rrb.EyeControls3D | None = None, timeline: str = PARETO_TIMELINE) -> rrb.Blueprint:
+    """The default layout, on ``timeline`` (it comes to rest on its last time, see :func:`time_panel`).
+
+    Left: the candidate, one tab per target posture. Right: the front (every candidate up to the
+    cursor on ``trial``, the front and the candidate at the cursor) or the histories of E_x,
+    E_tau and the hypervolume, above the candidate's document or the run summary.
+    """
+    up_to_cursor = rrb.VisibleTimeRange(
+        TIMELINE, start=rrb.TimeRangeBoundary.infinite(), end=rrb.TimeRangeBoundary.cursor_relative()
+    )
+    at_cursor = rrb.VisibleTimeRanges(
+        timeline=TIMELINE, start=rrb.TimeRangeBoundary.cursor_relative(), end=rrb.TimeRangeBoundary.cursor_relative()
+    )
+    m = PLOT_MARGIN
+    front = rrb.Spatial2DView(
+        origin=FRONT,
+        name="Pareto front (E_x right, E_tau up)",
+        time_ranges=up_to_cursor,
+        visual_bounds=rrb.VisualBounds2D(x_range=[-m - 0.25, 1.0 + m], y_range=[-1.0 - m, m + 0.15]),
+        overrides={f"/{p}": at_cursor for p in (FRONT_PARETO, FRONT_STAIRCASE, FRONT_CURRENT)},
+    )
+    histories = rrb.Vertical(
+        rrb.TimeSeriesView(origin=HISTORY_E_X, name="E_x [m]"),
+        rrb.TimeSeriesView(origin=HISTORY_E_TAU, name="E_tau [N m]"),
+        rrb.TimeSeriesView(origin=HISTORY_HYPERVOLUME, name="hypervolume / reference box"),
+        name="history",
+    )
+    postures = rrb.Tabs(*[posture_view(k, eye) for k in range(1, max(targets, 1) + 1)], active_tab=0, name="postures")
+    documents = rrb.Tabs(rrb.TextDocumentView(origin=INSTRUCTIONS, name="Candidate"),
+                         rrb.TextDocumentView(origin=SUMMARY, name="Run summary"), active_tab=0)
+    return rrb.Blueprint(
+        rrb.Horizontal(
+            postures,
+            rrb.Vertical(rrb.Tabs(front, histories, active_tab=0), documents, row_shares=[1, 1]),
+            column_shares=[3, 2],
+        ),
+        time_panel(timeline),
+        # The views get the room; the panels open from the top bar.
+        rrb.BlueprintPanel(state="collapsed"),
+        rrb.SelectionPanel(state="collapsed"),
+    )

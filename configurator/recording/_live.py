@@ -1,0 +1,80 @@
+"""``solve --spawn``: stream every finished trial to a live viewer while the search runs."""
+
+from __future__ import annotations
+
+import sys
+
+import optuna
+import rerun as rr
+
+from grammar import Grammar
+
+from ..results._results import TrialRecord, record_of
+from ..task._task import Task
+from . import _layout as L
+from ._front import Window
+from ._recording import APPLICATION_ID, Recorder, recording_id
+from ._static import log_static
+from ._scene import TIMELINE
+
+
+def spawn_or_warn() -> str | None:
+    """A live viewer's URL, or None (and a warning) when none can start: the file is written anyway."""
+    from .._errors import ConfiguratorError
+    from ._view import spawn_viewer
+
+    try:
+        return spawn_viewer()
+    except ConfiguratorError as exc:
+        print(f"configurator: no live viewer: {exc}; writing the recording only", file=sys.stderr)
+        return None
+
+
+class LiveRecording:
+    """An Optuna callback that streams every finished trial to a live viewer at ``url``.
+
+    The saved recording ranges the front plot to the final front, known only at the end; live,
+    the window is fixed by the first feasible candidate (twice its objectives from 0), so later
+    points may fall outside it. Only the trials of this process are streamed, on ``trial``.
+    """
+
+    def __init__(self, url: str, task: Task, grammar: Grammar) -> None:
+        self.task, self.grammar, self.url = task, grammar, url
+        self.rec: rr.RecordingStream | None = None
+        self.recorder: Recorder | None = None
+        self.waiting: list[TrialRecord] = []
+
+    def _start(self, study: optuna.Study, reference: tuple[float, float]) -> None:
+        rec = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id(self.task, study), send_properties=False)
+        rec.set_log_time_enabled(False)
+        rec.set_sinks(rr.GrpcSink(self.url), default_blueprint=L.blueprint(len(self.task.targets), timeline=TIMELINE))
+        rec.send_recording_name(f"{self.task.name} (live)")
+        window = Window(0.0, reference[0], 0.0, reference[1])
+        log_static(rec, self.task, window)
+        self.rec, self.recorder = rec, Recorder(rec, self.task, self.grammar, window, reference)
+
+    def __call__(self, study: optuna.Study, trial: optuna.trial.FrozenTrial) -> None:
+        row = record_of(trial, self.task.within_rating)
+        if self.recorder is None:
+            # Candidates before the first feasible one wait for the front's scale.
+            self.waiting.append(row)
+            if not row.feasible:
+                return
+            self._start(study, (2.0 * max(row.result.e_x, 1e-3), 2.0 * max(row.result.e_tau, 1e-3)))
+            rows, self.waiting = self.waiting, []
+        else:
+            rows = [row]
+        for r in rows:
+            self.recorder.add(r)
+        self.recorder.flush()
+
+    def close(self) -> None:
+        if self.rec is not None:
+            self.rec.flush()
+            self.rec.disconnect()
+
+
+def live_recording(task: Task, grammar: Grammar) -> LiveRecording | None:
+    """A live stream to a (spawned) viewer, or None with a warning when no viewer can start."""
+    url = spawn_or_warn()
+    return None if url is None else LiveRecording(url, task, grammar)
