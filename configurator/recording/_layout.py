@@ -33,7 +33,6 @@ from __future__ import annotations
 from typing import Sequence
 
 import numpy as np
-import rerun as rr
 import rerun.blueprint as rrb
 
 from ._front import PLOT_MARGIN
@@ -66,7 +65,7 @@ HISTORY_HYPERVOLUME = "history/hypervolume"
 #: The camera looks at the framed points from this direction (front right, above), z up.
 VIEW_DIRECTION = (1.0, -1.4, 0.8)
 #: Eye distance in radii of the framed points' bounding sphere (the default field of view).
-VIEW_DISTANCE = 2.6
+VIEW_DISTANCE = 2.1
 
 
 def camera(points: Sequence[Sequence[float]]) -> rrb.EyeControls3D | None:

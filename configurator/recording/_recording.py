@@ -263,9 +263,11 @@ def record_run(run_dir: Path, task: Task, grammar: Grammar, study: optuna.Study,
         log_static(rec, task, window, run_summary(task, rows, front))
         recorder = Recorder(rec, task, grammar, window, reference_point(rows),
                             {r.number: k for k, r in enumerate(front, start=1)})
+        # The front first: a viewer reading the file has the ``pareto`` timeline from the start.
+        recorder.add_final_front(rows, front)
+        recorder.flush()
         for row in rows:
             recorder.add(row)
-        recorder.add_final_front(rows, front)
         recorder.flush()
         rec.flush()
     except BaseException:

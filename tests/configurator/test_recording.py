@@ -473,12 +473,35 @@ def test_run_summary_names_the_front_and_the_opening(setup: dict) -> None:
     assert "## Opens on trial" in text
 
 
-def test_study_names_its_objectives(setup: dict) -> None:
+def test_optuna_dashboard_names_the_objectives(setup: dict, tmp_path: Path) -> None:
+    """The study of a run folder (a journal file), opened by optuna-dashboard as the README
+    says: its objectives are named E_x [m] and E_tau [N m], not 0 and 1."""
+    import json
+    import wsgiref.util
+
+    from optuna.storages.journal import JournalFileBackend
+    from optuna_dashboard import wsgi
+
     from configurator.search._search import create_study, make_sampler
 
-    storage = optuna.storages.InMemoryStorage()
-    create_study(setup["task"], storage, make_sampler("random", 0))
-    assert optuna.load_study(study_name=setup["task"].name, storage=storage).metric_names == ["E_x [m]", "E_tau [N m]"]
+    journal = str(tmp_path / "study.journal")
+    study = create_study(setup["task"], optuna.storages.JournalStorage(JournalFileBackend(journal)),
+                         make_sampler("random", 0))
+    study.add_trial(setup["study"].trials[0])
+    app = wsgi(optuna.storages.JournalStorage(JournalFileBackend(journal)))
+
+    def get(path: str) -> Any:
+        environ: dict[str, Any] = {"PATH_INFO": path}
+        wsgiref.util.setup_testing_defaults(environ)
+        status: list[str] = []
+        body = b"".join(app(environ, lambda s, headers, exc=None: status.append(s)))
+        assert status == ["200 OK"], (path, status, body[:200])
+        return json.loads(body)
+
+    (summary,) = get("/api/studies")["study_summaries"]
+    detail = get(f"/api/studies/{summary['study_id']}")
+    assert detail["objective_names"] == ["E_x [m]", "E_tau [N m]"]
+    assert len(detail["trials"]) == 1
 
 
 def test_view_web_serves_the_file_until_ctrl_c(setup: dict, tmp_path: Path) -> None:
