@@ -12,8 +12,8 @@ of E_x, step n + 1 the opening design, where the viewer comes to rest):
 
   - ``target_<k>/parts`` (k = 1, 2, ...: the target number): the parts as boxes in their posture
     at target ``k``; ``target_<k>/error`` the line from the target to the point reached (green
-    within the reached tolerance, else red), ``target_<k>/reached`` that point. Parts colliding
-    at that posture are red.
+    within the reached tolerance, else red), ``target_<k>/reached`` that point, ``target_<k>/target``
+    the target, drawn larger than the others. Parts colliding at that posture are red.
   - ``zero_posture/parts`` instead, when the IK did not run (overlapping designs): the zero
     posture, the overlapping parts in red.
   - ``base``: where the base stands.
@@ -47,6 +47,7 @@ POSTURE = "world/candidate/target_{k}"  # k = 1, 2, ...: the target number
 PARTS = POSTURE + "/parts"
 ERROR = POSTURE + "/error"
 REACHED = POSTURE + "/reached"
+GOAL = POSTURE + "/target"
 ZERO_PARTS = "world/candidate/zero_posture/parts"
 BASE = "world/candidate/base"
 INSTRUCTIONS = "instructions"

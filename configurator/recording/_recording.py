@@ -37,7 +37,7 @@ from ._documents import OPENING_RULE, candidate_summary, run_summary
 from ._static import log_static
 from ._front import RunningFront, Window, final_front, opening_design, reference_point, staircase
 from ._scene import (
-    CURRENT_UI, FRONT_UI, LINE_UI, MARK_UI, POINT_UI, PARETO_TIMELINE, TIMELINE, _BASE_PACKED, _BOX_FILL,
+    CURRENT_UI, FRONT_UI, GOAL_UI, LINE_UI, MARK_UI, POINT_UI, PARETO_TIMELINE, TIMELINE, _BASE_PACKED, _BOX_FILL,
     _FRONT_PACKED, _JOINT_PACKED, _MISSED_PACKED, _OVERLAP_PACKED, _TARGET_PACKED, Geometry, _Derived, _Rows,
     colliding_parts,
     quaternions_xyzw,  # noqa: F401 (read from here by the tests)
@@ -152,6 +152,9 @@ class Recorder:
             self._row(L.REACHED.format(k=k), rr.Points3D, timeline).add(
                 t, 1, per_row={"show_labels": False}, positions=strip[:, 1], colors=color, radii=np.array([POINT_UI]),
                 labels=[f"reached, {1000 * tr.error:.2f} mm from target {k}"])
+            self._row(L.GOAL.format(k=k), rr.Points3D, timeline).add(
+                t, 1, per_row={"show_labels": False}, positions=strip[:, 0], colors=_TARGET_PACKED[None],
+                radii=np.array([GOAL_UI]), labels=[f"target {k}"])
 
     def _current(self, timeline: str, t: int, record: TrialRecord) -> None:
         """The point of the trial at the cursor, ringed and labelled with its trial number."""

@@ -37,7 +37,7 @@ JOINT_COLORS = (
     (140, 86, 75), (227, 119, 194), (127, 127, 127), (188, 189, 34), (23, 190, 207),
 )
 #: Sizes in UI points (Rerun reads negative radii as UI points).
-POINT_UI, FRONT_UI, CURRENT_UI, LINE_UI, MARK_UI = -3.0, -6.0, -9.0, -1.0, -5.0
+POINT_UI, FRONT_UI, CURRENT_UI, LINE_UI, MARK_UI, GOAL_UI = -3.0, -6.0, -9.0, -1.0, -5.0, -9.0
 
 _BOX_FILL = rr.components.FillMode.TransparentFillMajorWireframe
 _EYE3, _EYE4 = np.eye(3), np.eye(4)

@@ -164,6 +164,8 @@ def test_boxes_per_pose_are_the_parts(setup: dict) -> None:
             assert np.allclose(strip, [task.targets[k - 1].position, target.reached], atol=1e-6)
             (reached,) = one(rows, L.REACHED.format(k=k), number)["Points3D:positions"]
             assert np.allclose(reached, target.reached, atol=1e-6)
+            (goal,) = one(rows, L.GOAL.format(k=k), number)["Points3D:positions"]
+            assert np.allclose(goal, task.targets[k - 1].position, atol=1e-6)
         assert number not in rows[L.ZERO_PARTS]
         assert L.PARTS.format(k=len(task.targets) + 1) not in rows
 
@@ -303,7 +305,7 @@ def test_spawn_streams_every_trial_live(tmp_path: Path) -> None:
     import subprocess
     import time
 
-    from configurator.recording._recording import LiveRecording
+    from configurator.recording._live import LiveRecording
     from configurator.search._search import SearchSettings, run_search
     from configurator.task._task import load_task, with_overrides
     from configurator.recording._view import rerun_executable, viewer_env
