@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Sequence
 
-from ..evaluation._evaluate import REACHED_TOLERANCE
+from ..evaluation._evaluate import REACHED as REACHED_TOLERANCE
 from ..results._results import TrialRecord
 from ..task._task import Task
 from ._front import opening_design, reaches_every_target

@@ -5,7 +5,7 @@ The final front is ``pareto.json``'s overall front (``results.pareto_designs``: 
 each design once, non-dominated across joint counts), in order of E_x (then E_tau, then trial).
 
 **The opening design** (:func:`opening_design`): the least E_tau among the front's designs that
-reach every target within :data:`~configurator.evaluation._evaluate.REACHED_TOLERANCE`; when no
+reach every target within :data:`~configurator.evaluation._evaluate.REACHED`; when no
 design reaches every target, the least E_x. Ties go to the lower E_x, then the lower trial number.
 """
 
@@ -15,7 +15,7 @@ from typing import NamedTuple, Sequence
 
 import numpy as np
 
-from ..evaluation._evaluate import REACHED_TOLERANCE
+from ..evaluation._evaluate import REACHED as REACHED_TOLERANCE
 from ..results._pareto import hypervolume, non_dominated
 from ..results._results import TrialRecord, pareto_designs
 

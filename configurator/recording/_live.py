@@ -4,12 +4,11 @@ from __future__ import annotations
 
 import sys
 
-import optuna
 import rerun as rr
 
 from grammar import Grammar
 
-from ..results._results import TrialRecord, record_of
+from ..results._results import TrialRecord
 from ..task._task import Task
 from . import _layout as L
 from ._front import Window
@@ -31,7 +30,7 @@ def spawn_or_warn() -> str | None:
 
 
 class LiveRecording:
-    """An Optuna callback that streams every finished trial to a live viewer at ``url``.
+    """A ``solve`` ``on_trial`` callback that streams every finished trial to a live viewer at ``url``.
 
     The saved recording ranges the front plot to the final front, known only at the end; live,
     the window is fixed by the first feasible candidate (twice its objectives from 0), so later
@@ -44,8 +43,8 @@ class LiveRecording:
         self.recorder: Recorder | None = None
         self.waiting: list[TrialRecord] = []
 
-    def _start(self, study: optuna.Study, reference: tuple[float, float]) -> None:
-        rec = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id(self.task, study), send_properties=False)
+    def _start(self, reference: tuple[float, float]) -> None:
+        rec = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id(self.task), send_properties=False)
         rec.set_log_time_enabled(False)
         rec.set_sinks(rr.GrpcSink(self.url), default_blueprint=L.blueprint(len(self.task.targets), timeline=TIMELINE))
         rec.send_recording_name(f"{self.task.name} (live)")
@@ -53,14 +52,14 @@ class LiveRecording:
         log_static(rec, self.task, window)
         self.rec, self.recorder = rec, Recorder(rec, self.task, self.grammar, window, reference)
 
-    def __call__(self, study: optuna.Study, trial: optuna.trial.FrozenTrial) -> None:
-        row = record_of(trial, self.task.within_rating)
+    def __call__(self, row: TrialRecord) -> None:
+        """Stream one finished trial (``solve``'s ``on_trial``)."""
         if self.recorder is None:
             # Candidates before the first feasible one wait for the front's scale.
             self.waiting.append(row)
             if not row.feasible:
                 return
-            self._start(study, (2.0 * max(row.result.e_x, 1e-3), 2.0 * max(row.result.e_tau, 1e-3)))
+            self._start((2.0 * max(row.result.e_x, 1e-3), 2.0 * max(row.result.e_tau, 1e-3)))
             rows, self.waiting = self.waiting, []
         else:
             rows = [row]

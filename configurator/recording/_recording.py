@@ -28,7 +28,7 @@ from grammar import Derivation, Grammar, GrammarError
 
 from ..evaluation._candidate import CandidateResult, build
 from ..evaluation._design import Design
-from ..evaluation._evaluate import REACHED_TOLERANCE
+from ..evaluation._evaluate import REACHED as REACHED_TOLERANCE
 from ..results._results import TrialRecord, records
 from ..task._task import Task
 from .._files import RECORDING_NAME
@@ -219,9 +219,10 @@ class Recorder:
         self.add_step(len(front) + 1, opening_design(front), f"**The opening design**: {OPENING_RULE}.\n\n")
 
 
-def recording_id(task: Task, study: optuna.Study) -> str:
+def recording_id(task: Task) -> str:
     """The same for every recording of one run's study (so the viewer knows them as one)."""
-    return str(uuid.uuid5(uuid.NAMESPACE_URL, f"configurator/{task.name}/{study.study_name}"))
+    # The study is named after the task (search._search.create_study).
+    return str(uuid.uuid5(uuid.NAMESPACE_URL, f"configurator/{task.name}/{task.name}"))
 
 
 def framed_points(task: Task, grammar: Grammar, record: TrialRecord | None) -> np.ndarray:
@@ -252,7 +253,7 @@ def record_run(run_dir: Path, task: Task, grammar: Grammar, study: optuna.Study,
     opening = opening_design(front)
     window = Window.around([(r.result.e_x, r.result.e_tau) for r in front])
 
-    rec = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id(task, study), send_properties=False)
+    rec = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id(task), send_properties=False)
     rec.set_log_time_enabled(False)
     layout = L.blueprint(len(task.targets), L.camera(framed_points(task, grammar, opening)),
                          PARETO_TIMELINE if front else TIMELINE)
