@@ -3,13 +3,15 @@ it opens) and ``docs/viewer_postures.png`` (the opening design at every target p
 
     .venv/bin/python docs/screenshots.py [--task examples/lighting.toml] [--trials 300] [--run DIR]
 
-It does what a user does: ``configurator solve`` (unless ``--run`` names a solved run), then
+It does what a user does: ``configurator.solve`` (unless ``--run`` names a solved run), then
 ``configurator view RUN --web``, and opens the printed WebGL page in headless Chromium (Debian's
 ``chromium``; on a machine without a GPU only SwiftShader renders it, and WebGPU on SwiftShader
 crashes, hence the flags and ``renderer=webgl``). Chromium is driven over its DevTools pipe: it
 waits until the viewer has read the file and come to rest (paused at the end of the ``pareto``
 timeline), then captures the page. The postures picture loads a second blueprint beside the
-recording: a grid of the per-target views. Every process started here is stopped at the end.
+recording: a grid of the per-target views, without the base region, so that the viewer's own
+framing (the scene's bounds) is the arm and the targets. Every process started here is stopped
+at the end.
 """
 
 from __future__ import annotations
@@ -190,8 +192,8 @@ def shoot(chromium: Chromium, url: str, out: Path, wait: float, settle: float) -
 def postures_blueprint(targets: int) -> rrb.Blueprint:
     """Every target posture at once: the recording's per-target entities in a grid of 3D views."""
     views = [rrb.Spatial3DView(origin="world", name=f"target {k}",
-                               contents=["+ /world/targets", "+ /world/base_region", "+ /world/environment/**",
-                                         "+ /world/candidate/base", f"+ /world/candidate/target_{k}/**"])
+                               contents=["+ /world/targets", "+ /world/environment/**", "+ /world/candidate/base",
+                                         f"+ /world/candidate/target_{k}/**"])
              for k in range(1, targets + 1)]
     return rrb.Blueprint(rrb.Grid(*views), rrb.TimePanel(timeline="pareto", state="collapsed"),
                          rrb.BlueprintPanel(state="collapsed"), rrb.SelectionPanel(state="collapsed"))
@@ -207,16 +209,17 @@ def main() -> int:
     parser.add_argument("--wait", type=float, default=600, help="seconds to wait for the viewer to come to rest")
     parser.add_argument("--settle", type=float, default=10)
     args = parser.parse_args()
-    from configurator import load_task
+    import configurator as cf
 
-    task = load_task(args.task)
+    task = cf.load_task(args.task)
     size = tuple(int(v) for v in args.size.split("x"))
     work = Path(tempfile.mkdtemp(prefix="screenshots-"))
     run = args.run or work / "run"
     cli = [sys.executable, "-m", "configurator"]
     if args.run is None:
-        subprocess.run([*cli, "solve", args.task, "--trials", str(args.trials), "--out", str(run), "--quiet"],
-                       cwd=ROOT, check=True, stdout=subprocess.DEVNULL)
+        cf.solve(task, trials=args.trials, out=run)
+    # Where the viewer must come to rest: the last step of ``pareto``, one after the final front's designs.
+    rest = 1 + sum(1 for design in cf.open_run(run).front() if design.overall)
     blueprint = work / "postures.rbl"
     postures_blueprint(len(task.targets)).save("configurator", str(blueprint))
     with socket.socket() as s:
@@ -232,19 +235,23 @@ def main() -> int:
             raise SystemExit(f"configurator view did not print its page: {printed}")
         file_url = urllib.parse.parse_qs(urllib.parse.urlsplit(page).query)["url"][0]
         chromium = Chromium(work / "profile", size)
-        shoot(chromium, page, args.out / "viewer_opening.png", args.wait, args.settle)
-        # The blueprint file from the same folder as the recording, so the viewer's file server has it.
-        shutil.copy(blueprint, Path(run) / blueprint.name)
+        states = [shoot(chromium, page, args.out / "viewer_opening.png", args.wait, args.settle)]
+        # The blueprint file beside the recording, so the viewer's file server has it.
+        beside = (Path(run) / "candidates.rrd").resolve().parent / blueprint.name
+        shutil.copy(blueprint, beside)
         rbl_url = file_url.rsplit("/", 1)[0] + "/" + blueprint.name
         both = page.replace("&renderer", f"&url={urllib.parse.quote(rbl_url, safe='')}&renderer")
-        shoot(chromium, both, args.out / "viewer_postures.png", args.wait, args.settle)
-        (Path(run) / blueprint.name).unlink()
+        states.append(shoot(chromium, both, args.out / "viewer_postures.png", args.wait, args.settle))
+        beside.unlink()
     finally:
         if chromium is not None:
             chromium.close()
         stop(view)
         shutil.rmtree(work, ignore_errors=True)
-    return 0
+    wrong = [s for s in states if not s or (s["timeline"], s["time"], s["play_state"]) != ("pareto", rest, PAUSED)]
+    if wrong:
+        print(f"the viewer did not open paused on pareto step {rest} (the opening design): {wrong}", file=sys.stderr)
+    return 1 if wrong else 0
 
 
 if __name__ == "__main__":

@@ -16,7 +16,8 @@ of E_x, step n + 1 the opening design, where the viewer comes to rest):
     the target, drawn larger than the others. Parts colliding at that posture are red.
   - ``zero_posture/parts`` instead, when the IK did not run (overlapping designs): the zero
     posture, the overlapping parts in red.
-  - ``base``: where the base stands.
+  - ``base``: where the base stands; ``surface``: the mounting surface, when the task puts it
+    at the base mount's underside (it moves with the base).
 
 - ``instructions``: one markdown document per trial (and step): what it is, how it scored,
   whether it is on the final front (place k of n in E_x order), then its assembly instructions.
@@ -50,6 +51,7 @@ REACHED = POSTURE + "/reached"
 GOAL = POSTURE + "/target"
 ZERO_PARTS = "world/candidate/zero_posture/parts"
 BASE = "world/candidate/base"
+SURFACE = "world/candidate/surface"
 INSTRUCTIONS = "instructions"
 SUMMARY = "summary"
 FRONT = "front"
@@ -98,7 +100,7 @@ def time_panel(timeline: str) -> rrb.TimePanel:
 def posture_view(k: int, eye: rrb.EyeControls3D | None) -> rrb.Spatial3DView:
     """The 3D view of the candidate at target ``k``: the scene, its parts at that posture, the
     error line and the point reached (and the zero posture of a design the IK did not reach)."""
-    contents = [f"+ /{TARGETS}", f"+ /{BASE_REGION}", f"+ /{ENVIRONMENT}/**", f"+ /{BASE}",
+    contents = [f"+ /{TARGETS}", f"+ /{BASE_REGION}", f"+ /{ENVIRONMENT}/**", f"+ /{BASE}", f"+ /{SURFACE}",
                 f"+ /{POSTURE.format(k=k)}/**", f"+ /{ZERO_PARTS}"]
     return rrb.Spatial3DView(origin=WORLD, contents=contents, name=f"target {k}", eye_controls=eye)
 

@@ -34,11 +34,11 @@ from ..task._task import Task
 from .._files import RECORDING_NAME
 from . import _layout as L
 from ._documents import OPENING_RULE, candidate_summary, run_summary
-from ._static import log_static
+from ._static import log_static, surface_at_base, surface_extent
 from ._front import RunningFront, Window, final_front, opening_design, reference_point, staircase
 from ._scene import (
     CURRENT_UI, FRONT_UI, GOAL_UI, LINE_UI, MARK_UI, POINT_UI, PARETO_TIMELINE, TIMELINE, _BASE_PACKED, _BOX_FILL,
-    _FRONT_PACKED, _JOINT_PACKED, _MISSED_PACKED, _OVERLAP_PACKED, _TARGET_PACKED, Geometry, _Derived, _Rows,
+    _ENVIRONMENT_PACKED, _FRONT_PACKED, _JOINT_PACKED, _MISSED_PACKED, _OVERLAP_PACKED, _TARGET_PACKED, Geometry, _Derived, _Rows,
     colliding_parts,
     quaternions_xyzw,  # noqa: F401 (read from here by the tests)
 )
@@ -68,6 +68,7 @@ class Recorder:
         self.pending = 0
         self._front_rows: tuple[dict[str, Any], dict[str, Any]] | None = None
         self.derived: dict[Derivation, _Derived | None] = {}
+        self.surface = surface_extent(task) if surface_at_base(task) else None
 
     def _row(self, path: str, archetype: Any, timeline: str = TIMELINE) -> _Rows:
         if (timeline, path) not in self.rows:
@@ -103,6 +104,13 @@ class Recorder:
                                                          colors=_BASE_PACKED[None], radii=np.array([MARK_UI]))
         if derived is not None and result is not None:
             self._parts(timeline, t, derived.geometry, design.base_xyz, result)
+        if derived is not None and self.surface is not None:
+            (x, y), half = self.surface
+            z = derived.geometry.base_underside(design.base_xyz)
+            self._row(L.SURFACE, rr.Boxes3D, timeline).add(
+                t, 1, per_row={"fill_mode": rr.components.FillMode.Solid, "show_labels": False},
+                centers=np.array([[x, y, z]]), half_sizes=np.array([[*half, 0.0]]), colors=_ENVIRONMENT_PACKED[None],
+                labels=["mounting surface"])
         text = note + candidate_summary(record, self.places.get(record.number), len(self.places))
         if derived is not None:
             text += "\n\n" + derived.instructions(design.base_xyz, f"{self.task.name}: trial {record.number}")

@@ -51,8 +51,8 @@ def packed(colors: Iterable[Sequence[int]]) -> np.ndarray:
 
 
 _JOINT_PACKED = packed(JOINT_COLORS)
-_OVERLAP_PACKED, _TARGET_PACKED, _MISSED_PACKED, _FRONT_PACKED, _BASE_PACKED = packed(
-    [OVERLAP_COLOR, TARGET_COLOR, MISSED_COLOR, FRONT_COLOR, BASE_COLOR]
+_OVERLAP_PACKED, _TARGET_PACKED, _MISSED_PACKED, _FRONT_PACKED, _BASE_PACKED, _ENVIRONMENT_PACKED = packed(
+    [OVERLAP_COLOR, TARGET_COLOR, MISSED_COLOR, FRONT_COLOR, BASE_COLOR, ENVIRONMENT_COLOR]
 )
 
 
@@ -114,6 +114,17 @@ class Geometry:
 
     def __len__(self) -> int:
         return len(self.owner)
+
+    def base_underside(self, base_xyz: Sequence[float]) -> float:
+        """Lowest world z [m] of the base mount's boxes with the base at ``base_xyz`` (the base
+        origin when it has none): where a mounting surface at the base stands
+        (``grammar.base_underside``)."""
+        mine = [i for i, name in enumerate(self.names) if name == "base"]
+        if not mine:
+            return float(base_xyz[2])
+        T = self.box_poses(np.zeros(self.dof), base_xyz)[0, mine]
+        # A box's lowest point lies its half sizes, projected on world z, below its centre.
+        return float(np.min(T[:, 2, 3] - np.einsum("bj,bj->b", np.abs(T[:, 2, :3]), self.half_sizes[mine])))
 
     def box_poses(self, q: np.ndarray, base_xyz: Sequence[float] | None = None) -> np.ndarray:
         """(P, B, 4, 4) world poses of the B boxes at P postures ``q`` (P, N) [rad], the base at

@@ -7,7 +7,7 @@ task without an environment draws none.
 
 from __future__ import annotations
 
-from typing import Any, NamedTuple, Sequence
+from typing import NamedTuple
 
 import numpy as np
 import rerun as rr
@@ -19,8 +19,10 @@ from ._scene import AXES_COLOR, ENVIRONMENT_COLOR, JOINT_COLORS, LINE_UI, MARK_U
 
 #: Axis ticks of the front, as fractions of the plot window.
 TICKS = (0.0, 0.25, 0.5, 0.75, 1.0)
-#: Half extent [m] of the drawn mounting surface around the targets and the base region.
+#: Margin [m] of the drawn mounting surface around the targets and the base region.
 SURFACE_MARGIN = 0.1
+#: ``Environment.surface`` when the surface is at the base mount's underside (grammar.AT_BASE).
+SURFACE_AT_BASE = "base"
 
 
 class EnvironmentBox(NamedTuple):
@@ -32,37 +34,35 @@ class EnvironmentBox(NamedTuple):
     R_world_box: np.ndarray
 
 
-def environment_boxes(task: Any, around: Sequence[Sequence[float]] = ()) -> list[EnvironmentBox]:
-    """The obstacles of ``task.environment`` (if the task has one) and its mounting surface at a
-    fixed height as a thin box spanning ``around`` [m] (the targets and the base region)."""
+def surface_extent(task: Task) -> tuple[np.ndarray, np.ndarray]:
+    """Centre and half sizes (x, y) [m] of the drawn mounting surface: the targets and the base
+    region with a margin."""
+    targets = np.array([t.position for t in task.targets], dtype=float).reshape(-1, 3)
+    xy = np.vstack([targets[:, :2], np.array(task.base_ranges, dtype=float)[:2].T])
+    lo, hi = xy.min(axis=0) - SURFACE_MARGIN, xy.max(axis=0) + SURFACE_MARGIN
+    return 0.5 * (lo + hi), 0.5 * (hi - lo)
+
+
+def surface_at_base(task: Task) -> bool:
+    """Whether the task's mounting surface stands at each design's base (so it moves with it)."""
+    environment = getattr(task, "environment", None)
+    return environment is not None and getattr(environment, "surface", None) == SURFACE_AT_BASE
+
+
+def environment_boxes(task: Task) -> list[EnvironmentBox]:
+    """The obstacles of the task's environment and its mounting surface when at a fixed height
+    (a flat box, :func:`surface_extent`); none for a task without an environment."""
     environment = getattr(task, "environment", None)
     if environment is None:
         return []
-    boxes = []
-    for i, obstacle in enumerate(getattr(environment, "obstacles", ()) or ()):
-        T = _pose(obstacle)
-        size = np.asarray(getattr(obstacle, "size"), dtype=float)
-        boxes.append(EnvironmentBox(str(getattr(obstacle, "name", f"obstacle {i + 1}")), tuple(T[:3, 3]),
-                                    tuple(0.5 * size), T[:3, :3]))
-    height = getattr(environment, "surface_z", None)
-    pts = np.asarray(around, dtype=float).reshape(-1, 3)
-    if height is not None and len(pts):
-        lo, hi = pts[:, :2].min(axis=0) - SURFACE_MARGIN, pts[:, :2].max(axis=0) + SURFACE_MARGIN
-        centre = (*(0.5 * (lo + hi)), float(height))
-        boxes.append(EnvironmentBox("mounting surface", centre, (*(0.5 * (hi - lo)), 0.0), np.eye(3)))
+    boxes = [EnvironmentBox(o.name, tuple(np.asarray(o.T_world_box, dtype=float)[:3, 3]),
+                            tuple(0.5 * np.asarray(o.size, dtype=float)), np.asarray(o.T_world_box, dtype=float)[:3, :3])
+             for o in environment.obstacles]
+    height = environment.surface
+    if height is not None and height != SURFACE_AT_BASE:
+        centre, half = surface_extent(task)
+        boxes.append(EnvironmentBox("mounting surface", (*centre, float(height)), (*half, 0.0), np.eye(3)))
     return boxes
-
-
-def _pose(obstacle: Any) -> np.ndarray:
-    T = getattr(obstacle, "T_world_box", None)
-    if T is not None:
-        return np.asarray(T, dtype=float)
-    T = np.eye(4)
-    T[:3, 3] = np.asarray(getattr(obstacle, "position"), dtype=float)
-    R = getattr(obstacle, "rotation", None)
-    if R is not None:
-        T[:3, :3] = np.asarray(R, dtype=float)
-    return T
 
 
 def log_static(rec: rr.RecordingStream, task: Task, window: Window, summary: str | None = None) -> None:
@@ -77,7 +77,7 @@ def log_static(rec: rr.RecordingStream, task: Task, window: Window, summary: str
     rec.log(L.BASE_REGION, rr.Boxes3D(centers=[(lo + hi) / 2], half_sizes=[(hi - lo) / 2], colors=REGION_COLOR,
                                       radii=LINE_UI, fill_mode=rr.components.FillMode.MajorWireframe,
                                       labels=["allowed base positions"], show_labels=False), static=True)
-    boxes = environment_boxes(task, np.vstack([positions, lo, hi]))
+    boxes = environment_boxes(task)
     if boxes:
         rec.log(L.ENVIRONMENT, rr.Boxes3D(
             centers=[b.centre for b in boxes], half_sizes=[b.half_size for b in boxes],
