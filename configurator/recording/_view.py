@@ -26,6 +26,7 @@ import shutil
 import socket
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 import urllib.parse
@@ -68,6 +69,10 @@ def recording_path(run_dir: str | Path) -> Path:
     return path
 
 
+#: Seconds the web viewer's server may take to listen.
+START_TIMEOUT = 30.0
+#: Seconds a viewer process may take to go after Ctrl-C before it is killed.
+STOP_TIMEOUT = 10.0
 #: What to tell a user whose browser has no WebGPU (or a software one that crashes on it).
 WEBGL_HINT = "a blank or crashed page (no WebGPU in this browser): open this one instead, which renders with WebGL:"
 
@@ -108,41 +113,44 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
-def serve_web(path: Path, port: int, ready: threading.Event | None = None) -> int:
-    """Serve ``path`` and the web viewer until Ctrl-C (or the viewer's server exits), then stop
-    both; prints the page's URL and the WebGL fallback. ``ready`` is set once both listen."""
+def serve_web(path: Path, port: int) -> int:
+    """Serve ``path`` and the web viewer until Ctrl-C (0) or the viewer's server exits (its
+    status), then stop both; prints the page's URL and the WebGL fallback."""
     if _listening(port):
         raise ConfiguratorError(f"--port {port} is already in use on {LOCALHOST}; choose another with --port")
-    directory = str(path.resolve().parent)
+    real = path.resolve()  # a run folder links its outputs: serve the folder the file is in
+    directory = str(real.parent)
     files = http.server.ThreadingHTTPServer((LOCALHOST, 0), functools.partial(_FileHandler, directory=directory))
     threading.Thread(target=files.serve_forever, daemon=True).start()
-    viewer = None
+    viewer, log = None, None
     try:
+        # Its log goes to a file, not a pipe: a long-lived server would fill a pipe nobody reads and block.
+        log = tempfile.TemporaryFile()
         viewer = subprocess.Popen(web_viewer_command(port, free_port()), env=viewer_env(), stdin=subprocess.DEVNULL,
-                                  stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True)
-        deadline = time.monotonic() + 30
+                                  stdout=log, stderr=log, start_new_session=True)
+        deadline = time.monotonic() + START_TIMEOUT
         while not _listening(port):
             if viewer.poll() is not None:
-                message = viewer.stderr.read().decode(errors="replace").strip().splitlines() if viewer.stderr else []
+                log.seek(0)
+                message = log.read().decode(errors="replace").strip().splitlines()
                 raise ConfiguratorError(f"the Rerun web viewer exited at start (status {viewer.returncode})"
                                         + (f": {message[-1]}" if message else ""))
             if time.monotonic() > deadline:
-                raise ConfiguratorError(f"the Rerun web viewer did not listen on port {port} within 30 s")
+                raise ConfiguratorError(f"the Rerun web viewer did not listen on port {port} within {START_TIMEOUT:.0f} s")
             time.sleep(0.1)
-        file_url = f"http://{LOCALHOST}:{files.server_address[1]}/{urllib.parse.quote(path.name)}"
+        file_url = f"http://{LOCALHOST}:{files.server_address[1]}/{urllib.parse.quote(real.name)}"
         print(f"serving {path} (a file, not a stream: the viewer comes to rest on the opening design); Ctrl-C stops\n"
               f"  {web_url(port, file_url)}\n"
               f"{WEBGL_HINT}\n  {web_url(port, file_url, webgl=True)}", flush=True)
-        if ready is not None:
-            ready.set()
         try:
-            viewer.wait()
+            return viewer.wait()
         except KeyboardInterrupt:
-            pass
-        return 0
+            return 0
     finally:
         if viewer is not None:
             _stop(viewer)
+        if log is not None:
+            log.close()
         files.shutdown()
         files.server_close()
 
@@ -156,12 +164,10 @@ def _stop(process: subprocess.Popen) -> None:
         except ProcessLookupError:
             break
         try:
-            process.wait(timeout=10)
+            process.wait(timeout=STOP_TIMEOUT)
             break
         except subprocess.TimeoutExpired:
             continue
-    if process.stderr is not None:
-        process.stderr.close()
 
 
 def view(run_dir: str | Path, *, web: bool = False, port: int = 9090) -> int:
