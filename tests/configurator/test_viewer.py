@@ -229,3 +229,17 @@ def viewer_processes(port: int) -> list[str]:
 
     found = subprocess.run(["pgrep", "-f", "--", f"--web-viewer-port {port} "], capture_output=True, text=True)
     return found.stdout.split()
+
+
+def test_a_run_without_a_feasible_design_opens_on_its_trials(setup: dict, tmp_path: Path) -> None:
+    """No front: no ``pareto`` timeline; the time panel is on ``trial`` and the summary says why."""
+    study = optuna.create_study(directions=["minimize", "minimize"])
+    for t in setup["study"].get_trials():
+        if t.number in (1, 3, 4):  # overlapping, not derivable, failed
+            study.add_trial(t)
+    path = R.record_run(tmp_path, setup["task"], setup["grammar"], study)
+    merged = {k: v for _, r in blueprint_rows(path, "/time_panel") for k, v in r.items()}
+    assert merged["TimePanelBlueprint:timeline"] == ["trial"]
+    assert not read_rows(path, R.PARETO_TIMELINE)[L.INSTRUCTIONS]
+    text = one(read_rows(path), L.SUMMARY, None)["TextDocument:text"][0]
+    assert "0 feasible, 0 designs on the final front" in text and "No feasible design" in text
