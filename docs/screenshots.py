@@ -202,7 +202,7 @@ def postures_blueprint(targets: int) -> rrb.Blueprint:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--task", default=str(ROOT / "examples" / "lighting.toml"))
-    parser.add_argument("--trials", type=int, default=300)
+    parser.add_argument("--trials", type=int, default=400, help="the README's pictures: 400")
     parser.add_argument("--run", type=Path, help="an already solved run folder (skips solving)")
     parser.add_argument("--out", type=Path, default=ROOT / "docs")
     parser.add_argument("--size", default="1600x900")
@@ -227,7 +227,7 @@ def main() -> int:
         port = s.getsockname()[1]
     view = subprocess.Popen([*cli, "view", str(run), "--web", "--port", str(port)], cwd=ROOT, stdout=subprocess.PIPE,
                             text=True, start_new_session=True)
-    chromium = None
+    chromium, beside, states = None, None, []
     try:
         printed = [view.stdout.readline() for _ in range(4)]
         page = printed[3].strip()  # the WebGL one
@@ -235,15 +235,16 @@ def main() -> int:
             raise SystemExit(f"configurator view did not print its page: {printed}")
         file_url = urllib.parse.parse_qs(urllib.parse.urlsplit(page).query)["url"][0]
         chromium = Chromium(work / "profile", size)
-        states = [shoot(chromium, page, args.out / "viewer_opening.png", args.wait, args.settle)]
+        states.append(shoot(chromium, page, args.out / "viewer_opening.png", args.wait, args.settle))
         # The blueprint file beside the recording, so the viewer's file server has it.
         beside = (Path(run) / "candidates.rrd").resolve().parent / blueprint.name
         shutil.copy(blueprint, beside)
         rbl_url = file_url.rsplit("/", 1)[0] + "/" + blueprint.name
         both = page.replace("&renderer", f"&url={urllib.parse.quote(rbl_url, safe='')}&renderer")
         states.append(shoot(chromium, both, args.out / "viewer_postures.png", args.wait, args.settle))
-        beside.unlink()
     finally:
+        if beside is not None:
+            beside.unlink(missing_ok=True)
         if chromium is not None:
             chromium.close()
         stop(view)
