@@ -34,11 +34,11 @@ from ..task._task import Task
 from .._files import RECORDING_NAME
 from . import _layout as L
 from ._documents import OPENING_RULE, candidate_summary, run_summary
-from ._static import log_static, surface_at_base, surface_extent
+from ._static import SURFACE_NAME, log_static, surface_at_base, surface_extent
 from ._front import RunningFront, Window, final_front, opening_design, reference_point, staircase
 from ._scene import (
     CURRENT_UI, FRONT_UI, GOAL_UI, LINE_UI, MARK_UI, POINT_UI, PARETO_TIMELINE, TIMELINE, _BASE_PACKED, _BOX_FILL,
-    _ENVIRONMENT_PACKED, _FRONT_PACKED, _JOINT_PACKED, _MISSED_PACKED, _OVERLAP_PACKED, _TARGET_PACKED, Geometry, _Derived, _Rows,
+    _FRONT_PACKED, _JOINT_PACKED, _MISSED_PACKED, _OVERLAP_PACKED, _SURFACE_PACKED, _TARGET_PACKED, Geometry, _Derived, _Rows,
     colliding_parts,
     quaternions_xyzw,  # noqa: F401 (read from here by the tests)
 )
@@ -109,8 +109,8 @@ class Recorder:
             z = derived.geometry.base_underside(design.base_xyz)
             self._row(L.SURFACE, rr.Boxes3D, timeline).add(
                 t, 1, per_row={"fill_mode": rr.components.FillMode.Solid, "show_labels": False},
-                centers=np.array([[x, y, z]]), half_sizes=np.array([[*half, 0.0]]), colors=_ENVIRONMENT_PACKED[None],
-                labels=["mounting surface"])
+                centers=np.array([[x, y, z]]), half_sizes=np.array([[*half, 0.0]]), colors=_SURFACE_PACKED[None],
+                labels=[SURFACE_NAME])
         text = note + candidate_summary(record, self.places.get(record.number), len(self.places))
         if derived is not None:
             text += "\n\n" + derived.instructions(design.base_xyz, f"{self.task.name}: trial {record.number}")

@@ -25,7 +25,8 @@ MODULE_COLOR = (70, 110, 180)
 ATTACHMENT_COLOR = (235, 160, 50)
 BASE_COLOR = (120, 120, 120)
 OVERLAP_COLOR = (230, 30, 30)  # overlapping or colliding parts
-ENVIRONMENT_COLOR = (150, 120, 90, 110)  # obstacles and the mounting surface
+ENVIRONMENT_COLOR = (150, 120, 90, 110)  # obstacles
+SURFACE_COLOR = (150, 120, 90, 45)  # the mounting surface: wide, so fainter than an obstacle
 TARGET_COLOR = (40, 200, 90)
 MISSED_COLOR = (230, 60, 40)
 REGION_COLOR = (205, 205, 205)  # faint: the base box is context, not the subject
@@ -51,8 +52,8 @@ def packed(colors: Iterable[Sequence[int]]) -> np.ndarray:
 
 
 _JOINT_PACKED = packed(JOINT_COLORS)
-_OVERLAP_PACKED, _TARGET_PACKED, _MISSED_PACKED, _FRONT_PACKED, _BASE_PACKED, _ENVIRONMENT_PACKED = packed(
-    [OVERLAP_COLOR, TARGET_COLOR, MISSED_COLOR, FRONT_COLOR, BASE_COLOR, ENVIRONMENT_COLOR]
+_OVERLAP_PACKED, _TARGET_PACKED, _MISSED_PACKED, _FRONT_PACKED, _BASE_PACKED, _SURFACE_PACKED = packed(
+    [OVERLAP_COLOR, TARGET_COLOR, MISSED_COLOR, FRONT_COLOR, BASE_COLOR, SURFACE_COLOR]
 )
 
 

@@ -15,7 +15,9 @@ import rerun as rr
 from ..task._task import Task
 from . import _layout as L
 from ._front import Window
-from ._scene import AXES_COLOR, ENVIRONMENT_COLOR, JOINT_COLORS, LINE_UI, MARK_UI, REGION_COLOR, TARGET_COLOR, quaternions_xyzw
+from ._scene import (
+    AXES_COLOR, ENVIRONMENT_COLOR, JOINT_COLORS, LINE_UI, MARK_UI, REGION_COLOR, SURFACE_COLOR, TARGET_COLOR, quaternions_xyzw,
+)
 
 #: Axis ticks of the front, as fractions of the plot window.
 TICKS = (0.0, 0.25, 0.5, 0.75, 1.0)
@@ -23,6 +25,7 @@ TICKS = (0.0, 0.25, 0.5, 0.75, 1.0)
 SURFACE_MARGIN = 0.1
 #: ``Environment.surface`` when the surface is at the base mount's underside (grammar.AT_BASE).
 SURFACE_AT_BASE = "base"
+SURFACE_NAME = "mounting surface"
 
 
 class EnvironmentBox(NamedTuple):
@@ -61,7 +64,7 @@ def environment_boxes(task: Task) -> list[EnvironmentBox]:
     height = environment.surface
     if height is not None and height != SURFACE_AT_BASE:
         centre, half = surface_extent(task)
-        boxes.append(EnvironmentBox("mounting surface", (*centre, float(height)), (*half, 0.0), np.eye(3)))
+        boxes.append(EnvironmentBox(SURFACE_NAME, (*centre, float(height)), (*half, 0.0), np.eye(3)))
     return boxes
 
 
@@ -79,9 +82,10 @@ def log_static(rec: rr.RecordingStream, task: Task, window: Window, summary: str
                                       labels=["allowed base positions"], show_labels=False), static=True)
     boxes = environment_boxes(task)
     if boxes:
+        colors = [SURFACE_COLOR if b.name == SURFACE_NAME else ENVIRONMENT_COLOR for b in boxes]
         rec.log(L.ENVIRONMENT, rr.Boxes3D(
             centers=[b.centre for b in boxes], half_sizes=[b.half_size for b in boxes],
-            quaternions=quaternions_xyzw(np.array([b.R_world_box for b in boxes])), colors=ENVIRONMENT_COLOR,
+            quaternions=quaternions_xyzw(np.array([b.R_world_box for b in boxes])), colors=colors,
             fill_mode=rr.components.FillMode.Solid, labels=[b.name for b in boxes], show_labels=False), static=True)
     u, v = -0.05, 0.05  # the axes just outside the window's lower left corner
     rec.log(L.FRONT_AXES, rr.LineStrips2D([[(u, -1.0 - 0.1), (u, v), (1.1, v)]], colors=AXES_COLOR, radii=LINE_UI),
