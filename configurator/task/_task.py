@@ -12,7 +12,8 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from grammar import Table, load_toml, resolve_catalog_path, rotation_from_rpy
+from grammar import AT_BASE, SURFACE, Environment, Obstacle, Table, load_toml, resolve_catalog_path, rotation_from_rpy
+from grammar._spatial import homogeneous
 
 from .._errors import TaskError
 from ._target import Target
@@ -46,6 +47,7 @@ class Task:
         sampler: "tpe" (the paper's method, default), "nsga2" or "random".
         targets: the end-effector targets.
         document: the task's tables as read or given (before validation turned them into fields).
+        environment: the mounting surface and the obstacles around the robot.
     """
 
     name: str
@@ -60,6 +62,7 @@ class Task:
     targets: tuple[Target, ...]
     sampler: str = "tpe"
     document: dict[str, Any] | None = None  #: the tables as read (for a copy of the task)
+    environment: Environment = Environment()
 
     def with_overrides(self, **overrides: Any) -> "Task":
         """This task with ``trials``, ``seed``, ``joints`` or ``sampler`` replaced, validated."""
@@ -91,7 +94,7 @@ def task_from_dict(data: dict[str, Any], *, source: str | Path = "<task>", relat
     if relative_to is None:
         relative_to = path.parent if path.suffix == ".toml" else Path.cwd()
     root = Table(data, str(source), "", TaskError)
-    root.allow_only(("name", "catalog", "description", "base", "search", "payload", "targets"))
+    root.allow_only(("name", "catalog", "description", "base", "search", "payload", "targets", "environment"))
     name = root.string("name")
     if "/" in name or name.startswith("."):
         raise root.fail("name", f"must be a plain folder name (no '/', not starting with '.'), got {name!r}")
@@ -135,8 +138,45 @@ def task_from_dict(data: dict[str, Any], *, source: str | Path = "<task>", relat
     if len(targets) > MAX_TARGETS:
         raise root.fail("targets", f"at most {MAX_TARGETS} [[targets]] entries (each is IK work in every trial), "
                                    f"got {len(targets)}")
+    environment = _environment(root, base_ranges, targets)
     return Task(name, path, catalog_path, base_ranges, joint_counts, trials, seed, payload, within_rating, targets,
-                sampler, data)
+                sampler, data, environment)
+
+
+def _environment(root: Table, base_ranges: tuple[tuple[float, float], ...], targets: tuple[Target, ...]) -> Environment:
+    """``[environment]``: ``surface`` (true: at the base mount's underside, the default; false:
+    none; a number: a fixed height [m]) and ``[[environment.obstacles]]`` boxes."""
+    if not root.has("environment"):
+        env = root.table("environment", default={"surface": True})
+    else:
+        env = root.table("environment")
+    env.allow_only(("surface", "obstacles"))
+    value = env.data.get("surface", True)
+    highest = max(float(t.position[2]) for t in targets)
+    if isinstance(value, bool):
+        surface: float | str | None = AT_BASE if value else None
+        if value and base_ranges[2][0] > highest:
+            raise env.fail("surface", f"the surface under the base (z >= {base_ranges[2][0]:g} m, [base] z) lies above "
+                                      f"every target (highest z = {highest:g} m); lower the base or set surface = false")
+    else:
+        if not isinstance(value, (int, float)):
+            raise env.fail("surface", f"must be true (at the base), false (none) or a height [m], got {value!r}")
+        surface = env.check_number("surface", value)
+        if surface >= highest:
+            raise env.fail("surface", f"must lie below some target (highest z = {highest:g} m), got {surface:g}")
+    obstacles, seen = [], set()
+    for t in env.tables("obstacles", id_key="name"):
+        t.allow_only(("name", "size", "position", "rpy_deg"))
+        name = t.string("name")
+        if name in seen or name == SURFACE:
+            raise t.fail("name", f"obstacle names must be unique and not {SURFACE!r}, got {name!r} twice or reserved")
+        seen.add(name)
+        size = np.array(t.vector("size"))
+        if np.any(size <= 0.0):
+            raise t.fail("size", f"every edge length must be > 0 m, got {size.tolist()}")
+        rpy = np.radians(t.vector("rpy_deg", default=(0.0, 0.0, 0.0)))
+        obstacles.append(Obstacle(name, size, homogeneous(rotation_from_rpy(*rpy), t.vector("position"))))
+    return Environment(surface, tuple(obstacles))
 
 
 def _target(t: Table) -> Target:
