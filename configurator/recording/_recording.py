@@ -106,7 +106,7 @@ class Recorder:
             self._parts(timeline, t, derived.geometry, design.base_xyz, result)
         if derived is not None and self.surface is not None:
             (x, y), half = self.surface
-            z = derived.geometry.base_underside(design.base_xyz)
+            z = derived.surface_z(design.base_xyz)
             self._row(L.SURFACE, rr.Boxes3D, timeline).add(
                 t, 1, per_row={"fill_mode": rr.components.FillMode.Solid, "show_labels": False},
                 centers=np.array([[x, y, z]]), half_sizes=np.array([[*half, 0.0]]), colors=_SURFACE_PACKED[None],

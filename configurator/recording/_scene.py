@@ -12,7 +12,9 @@ import numpy as np
 import rerun as rr
 
 from grammar import Assembly, assembly_instructions, xacro_document
-from grammar import AssemblyDocument, read_document
+from grammar import AssemblyDocument, base_underside, read_document
+
+from ..evaluation._candidate import TargetResult
 
 #: The sequence timeline every candidate is logged on (the Optuna trial number).
 TIMELINE = "trial"
@@ -116,17 +118,6 @@ class Geometry:
     def __len__(self) -> int:
         return len(self.owner)
 
-    def base_underside(self, base_xyz: Sequence[float]) -> float:
-        """Lowest world z [m] of the base mount's boxes with the base at ``base_xyz`` (the base
-        origin when it has none): where a mounting surface at the base stands
-        (``grammar.base_underside``)."""
-        mine = [i for i, name in enumerate(self.names) if name == "base"]
-        if not mine:
-            return float(base_xyz[2])
-        T = self.box_poses(np.zeros(self.dof), base_xyz)[0, mine]
-        # A box's lowest point lies its half sizes, projected on world z, below its centre.
-        return float(np.min(T[:, 2, 3] - np.einsum("bj,bj->b", np.abs(T[:, 2, :3]), self.half_sizes[mine])))
-
     def box_poses(self, q: np.ndarray, base_xyz: Sequence[float] | None = None) -> np.ndarray:
         """(P, B, 4, 4) world poses of the B boxes at P postures ``q`` (P, N) [rad], the base at
         ``base_xyz`` [m] (the assembly's base position by default).
@@ -161,12 +152,19 @@ class _Derived:
     def __init__(self, assembly: Assembly, payload: float) -> None:
         self.geometry = Geometry(assembly, payload)
         self.base_xyz = assembly.base_xyz
+        # How far the base mount's underside lies below the base [m]: the same wherever the base
+        # stands (it only translates), so a surface at the base is this below each base position.
+        self.underside = float(assembly.base_xyz[2]) - base_underside(assembly.chain())
         self.document: AssemblyDocument | None = None
         self.error = ""
         try:
             self.document = read_document(xacro_document(assembly, payload))
         except ValueError as exc:  # one candidate's document must not cost the whole recording
             self.error = f"(no assembly instructions: {exc})"
+
+    def surface_z(self, base_xyz: Sequence[float]) -> float:
+        """World z [m] of a mounting surface at the base mount's underside, the base at ``base_xyz``."""
+        return float(base_xyz[2]) - self.underside
 
     def instructions(self, base_xyz: Sequence[float], title: str) -> str:
         if self.document is None:
@@ -224,8 +222,7 @@ def _concatenate(values: list[Any]) -> Any:
     return [x for v in values for x in v]
 
 
-def colliding_parts(target_result: Any) -> set[str]:
+def colliding_parts(target_result: TargetResult) -> set[str]:
     """Names of the parts that collide at one target's posture (with each other or with the
-    environment): the part names of the target result's colliding pairs, if it has any."""
-    pairs: Iterable[Sequence[Any]] = getattr(target_result, "collisions", ()) or ()
-    return {str(name) for pair in pairs for name in tuple(pair)[:2]}
+    environment): the parts of the target result's colliding pairs (``TargetResult.collisions``)."""
+    return {name for a, b, _ in target_result.collisions for name in (a, b)}

@@ -1,8 +1,9 @@
 """What does not change in a recording: the targets, the base region, the environment (the
 obstacles and the mounting surface, when the task has them), the front plot's axes, the run summary.
 
-The environment is read from what the task carries and gives nothing when it carries none, so a
-task without an environment draws none.
+The environment is the task's (``Task.environment``): its obstacles, and its mounting surface
+when at a fixed height; a surface at the base mount's underside moves with each design and is
+drawn per candidate (``_recording``).
 """
 
 from __future__ import annotations
@@ -11,6 +12,8 @@ from typing import NamedTuple
 
 import numpy as np
 import rerun as rr
+
+from grammar import AT_BASE
 
 from ..task._task import Task
 from . import _layout as L
@@ -23,8 +26,6 @@ from ._scene import (
 TICKS = (0.0, 0.25, 0.5, 0.75, 1.0)
 #: Margin [m] of the drawn mounting surface around the targets and the base region.
 SURFACE_MARGIN = 0.1
-#: ``Environment.surface`` when the surface is at the base mount's underside (grammar.AT_BASE).
-SURFACE_AT_BASE = "base"
 SURFACE_NAME = "mounting surface"
 
 
@@ -48,21 +49,18 @@ def surface_extent(task: Task) -> tuple[np.ndarray, np.ndarray]:
 
 def surface_at_base(task: Task) -> bool:
     """Whether the task's mounting surface stands at each design's base (so it moves with it)."""
-    environment = getattr(task, "environment", None)
-    return environment is not None and getattr(environment, "surface", None) == SURFACE_AT_BASE
+    return task.environment.surface == AT_BASE
 
 
 def environment_boxes(task: Task) -> list[EnvironmentBox]:
     """The obstacles of the task's environment and its mounting surface when at a fixed height
     (a flat box, :func:`surface_extent`); none for a task without an environment."""
-    environment = getattr(task, "environment", None)
-    if environment is None:
-        return []
+    environment = task.environment
     boxes = [EnvironmentBox(o.name, tuple(np.asarray(o.T_world_box, dtype=float)[:3, 3]),
                             tuple(0.5 * np.asarray(o.size, dtype=float)), np.asarray(o.T_world_box, dtype=float)[:3, :3])
              for o in environment.obstacles]
     height = environment.surface
-    if height is not None and height != SURFACE_AT_BASE:
+    if height is not None and height != AT_BASE:
         centre, half = surface_extent(task)
         boxes.append(EnvironmentBox(SURFACE_NAME, (*centre, float(height)), (*half, 0.0), np.eye(3)))
     return boxes
