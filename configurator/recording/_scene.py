@@ -1,6 +1,7 @@
 """What the recording draws: colours, box geometry posed at many postures, what a derivation
-gives at any base position (its boxes and its assembly instructions), the front, and per-entity
-rows batched into Rerun columns. Entity paths and the layout live in ``_recording``."""
+gives at any base position (its boxes and its assembly instructions), and per-entity rows
+batched into Rerun columns. Entity paths and the layout live in ``_layout``, the front plot in
+``_front``."""
 
 from __future__ import annotations
 
@@ -11,19 +12,26 @@ import numpy as np
 import rerun as rr
 
 from grammar import Assembly, assembly_instructions, xacro_document
-from grammar import AssemblyDocument, read_document
+from grammar import AssemblyDocument, base_underside, read_document
+
+from ..evaluation._candidate import TargetResult
 
 #: The sequence timeline every candidate is logged on (the Optuna trial number).
 TIMELINE = "trial"
+#: The sequence timeline of the final front: steps 1..n the front in order of E_x, step n + 1
+#: the opening design (see ``_front.opening_design``), where the viewer comes to rest.
+PARETO_TIMELINE = "pareto"
 
 #: Colours (RGB) of the 3D scene.
 MODULE_COLOR = (70, 110, 180)
 ATTACHMENT_COLOR = (235, 160, 50)
 BASE_COLOR = (120, 120, 120)
-OVERLAP_COLOR = (230, 30, 30)
+OVERLAP_COLOR = (230, 30, 30)  # overlapping or colliding parts
+ENVIRONMENT_COLOR = (150, 120, 90, 110)  # obstacles
+SURFACE_COLOR = (150, 120, 90, 45)  # the mounting surface: wide, so fainter than an obstacle
 TARGET_COLOR = (40, 200, 90)
 MISSED_COLOR = (230, 60, 40)
-REGION_COLOR = (150, 150, 150)
+REGION_COLOR = (205, 205, 205)  # faint: the base box is context, not the subject
 AXES_COLOR = (160, 160, 160)
 FRONT_COLOR = (20, 20, 20)
 #: Colours of joint counts 1, 2, ... on the front (then repeating).
@@ -32,7 +40,7 @@ JOINT_COLORS = (
     (140, 86, 75), (227, 119, 194), (127, 127, 127), (188, 189, 34), (23, 190, 207),
 )
 #: Sizes in UI points (Rerun reads negative radii as UI points).
-POINT_UI, FRONT_UI, CURRENT_UI, LINE_UI, MARK_UI = -3.0, -6.0, -9.0, -1.0, -5.0
+POINT_UI, FRONT_UI, CURRENT_UI, LINE_UI, MARK_UI, GOAL_UI = -3.0, -6.0, -9.0, -1.0, -5.0, -9.0
 
 _BOX_FILL = rr.components.FillMode.TransparentFillMajorWireframe
 _EYE3, _EYE4 = np.eye(3), np.eye(4)
@@ -46,8 +54,8 @@ def packed(colors: Iterable[Sequence[int]]) -> np.ndarray:
 
 
 _JOINT_PACKED = packed(JOINT_COLORS)
-_OVERLAP_PACKED, _TARGET_PACKED, _MISSED_PACKED, _FRONT_PACKED, _BASE_PACKED = packed(
-    [OVERLAP_COLOR, TARGET_COLOR, MISSED_COLOR, FRONT_COLOR, BASE_COLOR]
+_OVERLAP_PACKED, _TARGET_PACKED, _MISSED_PACKED, _FRONT_PACKED, _BASE_PACKED, _SURFACE_PACKED = packed(
+    [OVERLAP_COLOR, TARGET_COLOR, MISSED_COLOR, FRONT_COLOR, BASE_COLOR, SURFACE_COLOR]
 )
 
 
@@ -144,12 +152,19 @@ class _Derived:
     def __init__(self, assembly: Assembly, payload: float) -> None:
         self.geometry = Geometry(assembly, payload)
         self.base_xyz = assembly.base_xyz
+        # How far the base mount's underside lies below the base [m]: the same wherever the base
+        # stands (it only translates), so a surface at the base is this below each base position.
+        self.underside = float(assembly.base_xyz[2]) - base_underside(assembly.chain())
         self.document: AssemblyDocument | None = None
         self.error = ""
         try:
             self.document = read_document(xacro_document(assembly, payload))
         except ValueError as exc:  # one candidate's document must not cost the whole recording
             self.error = f"(no assembly instructions: {exc})"
+
+    def surface_z(self, base_xyz: Sequence[float]) -> float:
+        """World z [m] of a mounting surface at the base mount's underside, the base at ``base_xyz``."""
+        return float(base_xyz[2]) - self.underside
 
     def instructions(self, base_xyz: Sequence[float], title: str) -> str:
         if self.document is None:
@@ -183,7 +198,7 @@ class _Rows:
         for key, value in (per_row or {}).items():
             self.per_row[key].append(value)
 
-    def send(self, rec: rr.RecordingStream, path: str) -> None:
+    def send(self, rec: rr.RecordingStream, path: str, timeline: str = TIMELINE) -> None:
         if not self.times:
             return
         columns: list[Any] = []
@@ -197,7 +212,7 @@ class _Rows:
             columns += list(self.archetype.columns(**joined).partition(self.lengths))
         if self.per_row:
             columns += list(self.archetype.columns(**self.per_row))
-        rec.send_columns(path, indexes=[rr.TimeColumn(TIMELINE, sequence=self.times)], columns=columns)
+        rec.send_columns(path, indexes=[rr.TimeColumn(timeline, sequence=self.times)], columns=columns)
         self._reset()
 
 
@@ -207,48 +222,7 @@ def _concatenate(values: list[Any]) -> Any:
     return [x for v in values for x in v]
 
 
-class _Front:
-    """The non-dominated feasible points so far, against a fixed reference point."""
-
-    def __init__(self, reference: tuple[float, float]) -> None:
-        self.reference = reference
-        self.points: list[tuple[float, float]] = []  # in (E_x, E_tau) order
-        self.trials: list[int] = []
-        self.hypervolume = 0.0  # fraction of the reference box
-
-    def add(self, e_x: float, e_tau: float, trial: int) -> bool:
-        """Add a point; True when the front changed."""
-        e_x, e_tau = float(e_x), float(e_tau)
-        if any(x <= e_x and t <= e_tau and (x < e_x or t < e_tau) for x, t in self.points):
-            return False
-        # The new point is on the front: it drops the points it dominates (duplicates stay, as in
-        # _pareto.non_dominated) and goes after those that come before it in (E_x, E_tau) order.
-        kept = [i for i, (x, t) in enumerate(self.points) if not (e_x <= x and e_tau <= t and (e_x < x or e_tau < t))]
-        at = sum(1 for i in kept if self.points[i] <= (e_x, e_tau))
-        order = kept[:at] + [-1] + kept[at:]
-        self.points = [self.points[i] if i >= 0 else (e_x, e_tau) for i in order]
-        self.trials = [self.trials[i] if i >= 0 else trial for i in order]
-        ref = self.reference
-        self.hypervolume = _front_hypervolume(self.points, ref) / (ref[0] * ref[1])
-        return True
-
-    def plot(self) -> np.ndarray:
-        """The front in plot coordinates, in order of E_x."""
-        return plot_xy(self.points, self.reference)
-
-
-def _front_hypervolume(front: list[tuple[float, float]], reference: tuple[float, float]) -> float:
-    """_pareto.hypervolume of a front in (E_x, E_tau) order, the same sums in the same order."""
-    ref_x, ref_tau = float(reference[0]), float(reference[1])
-    area, previous = 0.0, ref_tau
-    for x, t in front:
-        if x < ref_x and t < ref_tau:
-            area += (ref_x - x) * (previous - t)
-            previous = t
-    return float(area)
-
-
-def plot_xy(points: np.ndarray, reference: tuple[float, float]) -> np.ndarray:
-    """(E_x, E_tau) rows in the front's plot coordinates: divided by the reference, E_tau up
-    (the 2D view's y axis points down)."""
-    return np.asarray(points, dtype=float).reshape(-1, 2) / np.array([reference[0], -reference[1]])
+def colliding_parts(target_result: TargetResult) -> set[str]:
+    """Names of the parts that collide at one target's posture (with each other or with the
+    environment): the parts of the target result's colliding pairs (``TargetResult.collisions``)."""
+    return {name for a, b, _ in target_result.collisions for name in (a, b)}

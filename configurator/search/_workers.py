@@ -19,6 +19,7 @@ import sys
 import threading
 import time
 import traceback
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
@@ -35,6 +36,9 @@ from ._storage import fail_stale_trials, mark_owner, open_storage, study_lock
 SEED_LIMIT = 2**32
 #: Study system attribute: how many processes have ever run trials of this study.
 ATTR_PROCESSES = "configurator:processes"
+
+#: The objectives' names, as optuna-dashboard shows them (``Study.set_metric_names``).
+METRIC_NAMES = ("E_x [m]", "E_tau [N m]")
 
 Callback = Callable[[optuna.Study, optuna.trial.FrozenTrial], None]
 StopFlag = Callable[[], bool]
@@ -64,8 +68,12 @@ def create_study(task: Task, storage: optuna.storages.BaseStorage,
         return optuna.load_study(study_name=task.name, storage=storage, sampler=sampler)
     except KeyError:
         pass
-    return optuna.create_study(study_name=task.name, storage=storage, directions=["minimize", "minimize"],
-                               sampler=sampler, load_if_exists=True)
+    study = optuna.create_study(study_name=task.name, storage=storage, directions=["minimize", "minimize"],
+                                sampler=sampler, load_if_exists=True)
+    with warnings.catch_warnings():  # named for optuna-dashboard, which shows "0" and "1" otherwise
+        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+        study.set_metric_names(list(METRIC_NAMES))
+    return study
 
 
 def load_study(task: Task, run_dir: Path, url: str | None = None) -> optuna.Study:
