@@ -27,7 +27,7 @@ from configurator.evaluation._candidate import build  # noqa: E402
 from configurator.evaluation._design import Design  # noqa: E402
 from configurator.task._task import load_task  # noqa: E402
 from grammar import Grammar, load_catalog  # noqa: E402
-from grammar._distance import corners  # noqa: E402
+from grammar import box_corners as corners  # noqa: E402
 
 TASKS = ("lighting", "shelf")
 

@@ -25,6 +25,7 @@ from ._grammar import END, START, Derivation, End, Grammar
 from ._instructions import assembly_instructions
 from ._overlap import Overlap, OverlapReport, check_overlaps
 from ._posture import AT_BASE, SURFACE, Environment, Obstacle, PostureCheck, base_underside
+from ._distance import corners as box_corners
 from ._spatial import is_proper_rotation, joint_kind, rotation_from_rpy
 from ._toml import Table, load_toml
 from ._urdf import expand_xacro, urdf_string, xacro_document
@@ -35,6 +36,7 @@ __all__ = [
     "Table",
     "load_toml",
     "read_document",
+    "box_corners",
     "is_proper_rotation",
     "joint_kind",
     "rotation_from_rpy",

@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import optuna
 
-from grammar import Derivation, Grammar
+from grammar import Connection, Derivation, Grammar
 
 from ..evaluation._design import Design
 from ..task._task import Task
@@ -51,7 +51,7 @@ class DesignSpace:
         self._ends = {m: list(grammar.choices_after(m, True)) for m in self._ways}
         for m, attachments in self._ways.items():
             for link in grammar.choices_after(m, False):
-                attachments.setdefault(grammar.connection(link).attachment, {})[_way(link)] = link
+                attachments.setdefault(grammar.connection(link).attachment, {})[_way(grammar.connection(link))] = link
         signatures: list[tuple[str, ...]] = []
         self._way_set: dict[tuple[str, str], int] = {}
         for m, attachments in self._ways.items():
@@ -99,8 +99,9 @@ class DesignSpace:
         return Design(Derivation(base, tuple(links), tuple(lengths)), (xyz[0], xyz[1], xyz[2])), weight
 
 
-def _way(connection_id: str) -> str:
-    """How a connection joins, without its attachment: ``<mount>/<placement>`` (or the mount)."""
-    parts = connection_id.split("/")
-    # A connection entry with one mount and one placement keeps its bare id: it is its own way.
-    return "/".join(parts[1:]) if len(parts) == 3 else connection_id
+def _way(connection: Connection) -> str:
+    """How a connection joins, without its attachment: ``<mount>/<placement>``, read from its
+    fields. A connection entry with one mount and one placement has nothing to choose: its id."""
+    if connection.id == connection.entry:
+        return connection.id
+    return f"{connection.mount}/{connection.placement_name}"
