@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import subprocess
 import sys
 from pathlib import Path
 
@@ -22,10 +23,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from configurator.cli._cli import main as cli  # noqa: E402
-from configurator.evaluation._candidate import build  # noqa: E402
-from configurator.evaluation._design import Design  # noqa: E402
-from configurator.task._task import load_task  # noqa: E402
+import configurator as cf  # noqa: E402
+from configurator import Design, build, load_task  # noqa: E402
 from grammar import Grammar, load_catalog  # noqa: E402
 from grammar import box_corners as corners  # noqa: E402
 
@@ -106,9 +105,9 @@ def main() -> None:
         run = Path(args.out) / name
         tasks[name] = load_task(ROOT / "examples" / f"{name}.toml")
         if not args.reuse:
-            cli(["solve", str(ROOT / "examples" / f"{name}.toml"), "--trials", str(args.trials), "--out", str(run),
-                 "--no-recording", "--quiet"])
-        cli(["verify", str(run)])
+            cf.solve(tasks[name], trials=args.trials, out=run, recording=False)
+        # The command a user runs: pinocchio and coal re-derive the front (exit 1 on a disagreement).
+        subprocess.run([sys.executable, "-m", "configurator", "verify", str(run)], check=True)
         fronts[name] = json.loads((run / "pareto.json").read_text())
         best = _best(fronts[name])
         print(f"{name}: {len(fronts[name]['designs'])} Pareto designs; most accurate: trial {best['trial']}, "

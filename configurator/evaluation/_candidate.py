@@ -112,7 +112,7 @@ def evaluate_design(grammar: Grammar, task: Task, design: Design, *, collisions:
     """Evaluate one design for a task; never raises for a problem of the candidate itself.
 
     ``collisions=False`` checks self-overlap at the zero posture only, as before the posture
-    check existed (the baseline of ``benchmarks/collision.py``).
+    check existed (the baseline of ``tools/collision.py``).
     """
     from ._evaluate import evaluate
 

@@ -4,7 +4,8 @@ all-yaw (SCARA) design with E_x ~ 0 and E_tau ~ 0.
 
 The default search runs examples/general_target3.toml with 4 joints at a small budget on seed 0,
 and the design is checked with the definitions of benchmarks/paper.py (E_tau below 1e-6 N m,
-every joint axis vertical at the zero posture) and issue 12's bar: every target within 1 mm.
+every joint that moves anything vertical at the zero posture) and issue 12's bar: every target
+within 1 mm.
 """
 
 from __future__ import annotations
@@ -47,7 +48,10 @@ def test_target3_four_joints_make_a_scara(tmp_path: Path) -> None:
     closest = min((r.result.e_x for r in zero), default=float("nan"))
     assert found, f"no design within 1 mm of every target at zero torque in {task.trials} trials; least E_x at zero torque {closest:.3f} m"
     best = paper.describe(Grammar(load_catalog(task.catalog_path)), found[0])
-    assert best.kinds == ["yaw"] * 4
+    # Every joint that moves anything is a yaw joint; a joint whose carried masses and end effector
+    # stay on its own axis in every posture (benchmarks/paper.py's "idle") may be of any kind.
+    assert best.working_yaw_only, (best.kinds, best.idle)
+    assert sum(k == "yaw" for k in best.kinds) >= 3
     assert best.e_tau < paper.TAU_TOL
     assert best.max_error < 1e-3
     # Every joint axis is vertical in every posture, so the torque is zero at every target.

@@ -8,9 +8,11 @@ Two measurements in the same run, both on the same task (default examples/lighti
 - evaluation: the same ``--designs`` random designs evaluated both ways, ms per design.
 
 Each is repeated ``--reps`` times, alternating off/on, and the medians are compared; the ratio
-on/off is printed. The issue's bound is 1.3 for the search. Run from the repository root:
+on/off is printed. The issue's bound is 1.3 for the search. It lives in tools/, not benchmarks/,
+because the "off" baseline swaps the search's evaluation for the old one through private names
+(benchmarks/ use the public API only). Run from the repository root:
 
-    .venv/bin/python benchmarks/collision.py [--task examples/lighting.toml] [--trials 300]
+    .venv/bin/python tools/collision.py [--task examples/lighting.toml] [--trials 300]
 """
 
 from __future__ import annotations
