@@ -22,7 +22,7 @@ from grammar import Grammar, expand_xacro, xacro_document
 from ..evaluation._candidate import CandidateResult, build
 from ..evaluation._design import Design
 from ._pareto import non_dominated
-from ..search._search import ATTR_DESIGN, ATTR_RESULT
+from ..search._search import ATTR_DESIGN, result_of
 from ..task._task import Task
 from .._files import PARETO_NAME, PLOT_NAME, TRIALS_NAME
 
@@ -60,7 +60,7 @@ def records(study: optuna.Study, within_rating: bool = False) -> list[TrialRecor
 def record_of(t: optuna.trial.FrozenTrial, within_rating: bool = False) -> TrialRecord:
     """One finished trial as the outputs see it."""
     design = Design.from_json(t.user_attrs[ATTR_DESIGN]) if ATTR_DESIGN in t.user_attrs else None
-    result = CandidateResult.from_json(t.user_attrs[ATTR_RESULT]) if ATTR_RESULT in t.user_attrs else None
+    result = result_of(t.user_attrs)
     return TrialRecord(t.number, t.state.name, design, result, dict(t.params), within_rating)
 
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import time
 import warnings
+from typing import Any
 
 import optuna
 
@@ -22,6 +23,7 @@ from ..task._task import Task
 #: User attributes each trial carries (read back by results and recording).
 #: ``design`` is the design as evaluated (refined); ``proposal`` the key of what the sampler proposed.
 ATTR_DESIGN, ATTR_RESULT, ATTR_EVAL_SECONDS, ATTR_PROPOSAL = "design", "result", "eval_seconds", "proposal"
+ATTR_TARGET = "target_"  #: prefix of the per-target attributes: target_1, target_2, ...
 
 #: "tpe" the project's search (TPE over the grammar with fits reused, CasADi refining base and
 #: lengths, one storage write a trial); "tpe-plain" the search before issue 12 (multivariate
@@ -86,7 +88,8 @@ class Objective:
             trial.set_user_attr("duplicate", True)
         trial.set_user_attr(ATTR_DESIGN, design.to_json())
         trial.set_user_attr(ATTR_PROPOSAL, key)
-        trial.set_user_attr(ATTR_RESULT, result.to_json())
+        for name, value in result_attrs(result).items():
+            trial.set_user_attr(name, value)
         trial.set_user_attr(ATTR_EVAL_SECONDS, time.perf_counter() - started)
         if not result.ok:
             raise CandidateFailed(result.reason)
@@ -103,5 +106,25 @@ def known_results(study: optuna.Study) -> dict[str, tuple[Design, CandidateResul
         if ATTR_DESIGN in t.user_attrs and ATTR_RESULT in t.user_attrs:
             design = Design.from_json(t.user_attrs[ATTR_DESIGN])
             key = t.user_attrs.get(ATTR_PROPOSAL, design.key())
-            out[key] = (design, CandidateResult.from_json(t.user_attrs[ATTR_RESULT]))
+            out[key] = (design, result_of(t.user_attrs))
     return out
+
+
+def result_attrs(result: CandidateResult) -> dict[str, Any]:
+    """The user attributes of a result: a summary under ``result`` and one ``target_<k>`` per
+    target (1-based, as the recording's labels), so that each stays small enough to read in
+    optuna-dashboard (it cuts an attribute at 1024 characters)."""
+    data = result.to_json()
+    targets = data.pop("targets")
+    return {ATTR_RESULT: data, **{f"{ATTR_TARGET}{k}": t for k, t in enumerate(targets, start=1)}}
+
+
+def result_of(attrs: dict[str, Any]) -> CandidateResult | None:
+    """The result a trial's user attributes hold (:func:`result_attrs`, or one ``result``
+    attribute with its targets inside, as studies before the split have)."""
+    if ATTR_RESULT not in attrs:
+        return None
+    data = dict(attrs[ATTR_RESULT])
+    if "targets" not in data:
+        data["targets"] = [attrs[f"{ATTR_TARGET}{k}"] for k in range(1, len(attrs) + 1) if f"{ATTR_TARGET}{k}" in attrs]
+    return CandidateResult.from_json(data)

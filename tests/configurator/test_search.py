@@ -276,3 +276,23 @@ def test_the_sampler_is_a_task_setting(tmp_path: Path) -> None:
     _solve(task, tmp_path / "t")
     # The first trials of both are random draws; after them, NSGA-II and TPE choose differently.
     assert _rows(tmp_path / "n")[-5:] != _rows(tmp_path / "t")[-5:]
+
+
+def test_user_attributes_stay_small_and_read_back_whole(tmp_path: Path) -> None:
+    """optuna-dashboard cuts an attribute at 1024 characters: a summary and one attribute per
+    target stay below that, and the trial's result reads back with every target."""
+    import configurator as cf
+
+    task = cf.load_task(Path(__file__).resolve().parents[2] / "examples" / "lighting.toml")
+    run = cf.solve(task, trials=6, out=tmp_path / "run", write=False)
+    evaluated = [t for t in run.study.trials if "result" in t.user_attrs and t.user_attrs["result"]["ok"]]
+    assert evaluated
+    for t in run.study.trials:
+        for name, value in t.user_attrs.items():
+            assert len(json.dumps(value)) < 1024, (t.number, name, len(json.dumps(value)))
+    reached = [r for r in run.trials() if r.result is not None and r.result.targets]
+    assert reached and all(len(r.result.targets) == len(task.targets) for r in reached)
+    for r in reached:
+        attrs = run.study.trials[r.number].user_attrs
+        assert [attrs[f"target_{k}"]["reached"] for k in range(1, len(task.targets) + 1)] == [
+            list(t.reached) for t in r.result.targets]
