@@ -278,7 +278,7 @@ def run_experiment(exp: Experiment, out: Path, reuse: bool, say: Callable[[str],
         task = replace(base_task, name=f"{base_task.name}_n{n}")
         run_dir = out / exp.key / f"joints_{n}"
         if reuse and run_dir.exists():
-            run = cf.open_run(run_dir)
+            run = cf.open_run(run_dir, task)  # the folder's task copy keeps the file's name, not the per-count one
             wall[n] = float("nan")
         else:
             shutil.rmtree(run_dir, ignore_errors=True)
