@@ -32,3 +32,13 @@ def design_strategies(min_payload: float, max_payload: float) -> dict[str, st.Se
         base=st.tuples(*[st.floats(-1.0, 1.0)] * 3),
         payload=st.one_of(st.just(0.0), st.floats(min_payload, max_payload)),
     )
+
+
+def two_joint_task(name: str, trials: int, targets: tuple[tuple[float, float, float], ...] = ((0.15, 0.05, 0.30),)) -> str:
+    """A small actuator-module task file's text: 2 joints, random sampler, seed 5, the base on a
+    0.2 m line: cheap enough for the tests that kill, resume and share studies."""
+    lines = [f'name = "{name}"', 'catalog = "actuator_module"', "[base]", "x = [-0.2, 0.0]", "y = [0.0, 0.0]",
+             "z = [0.0, 0.0]", "[search]", "joints = [2]", f"trials = {trials}", "seed = 5", 'sampler = "random"']
+    for p in targets:
+        lines += ["[[targets]]", f"position = [{p[0]}, {p[1]}, {p[2]}]"]
+    return "\n".join(lines) + "\n"

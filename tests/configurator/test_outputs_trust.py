@@ -20,30 +20,15 @@ import configurator as cf
 from configurator.cli._cli import main
 from configurator.search._storage import ATTR_OWNER, open_storage, pid_alive
 
+from testkit import two_joint_task
+
 ROOT = Path(__file__).resolve().parents[2]
 
-TASK = """
-name = "out"
-catalog = "actuator_module"
-[base]
-x = [-0.2, 0.0]
-y = [0.0, 0.0]
-z = [0.0, 0.0]
-[search]
-joints = [2]
-trials = {trials}
-seed = 5
-sampler = "random"
-[[targets]]
-position = [0.15, 0.05, 0.30]
-[[targets]]
-position = [0.10, 0.20, 0.25]
-"""
 
 
 def _task(folder: Path, trials: int = 8) -> Path:
     path = folder / "out.toml"
-    path.write_text(TASK.format(trials=trials))
+    path.write_text(two_joint_task("out", trials, ((0.15, 0.05, 0.30), (0.10, 0.20, 0.25))))
     return path
 
 

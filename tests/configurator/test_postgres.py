@@ -20,23 +20,10 @@ import pgtest
 from configurator.cli._cli import main
 from configurator.search._storage import ATTR_OWNER, open_storage
 
+from testkit import two_joint_task
+
 ROOT = Path(__file__).resolve().parents[2]
 
-TASK = """
-name = "pg"
-catalog = "actuator_module"
-[base]
-x = [-0.2, 0.0]
-y = [0.0, 0.0]
-z = [0.0, 0.0]
-[search]
-joints = [2]
-trials = 5
-seed = 5
-sampler = "random"
-[[targets]]
-position = [0.15, 0.05, 0.30]
-"""
 
 # Everything imported first, then wait for the start file: both solves reach the database at once.
 _AT_ONCE = """
@@ -59,7 +46,7 @@ def server() -> pgtest.Server:
 
 def _task(tmp_path: Path) -> Path:
     path = tmp_path / "pg.toml"
-    path.write_text(TASK)
+    path.write_text(two_joint_task("pg", 5))
     return path
 
 

@@ -22,28 +22,15 @@ from configurator.search._workers import (ATTR_PROCESSES, SEED_LIMIT, SearchSett
                                           process_seed, run_search)
 from configurator.task._task import load_task
 
+from testkit import two_joint_task
+
 ROOT = Path(__file__).resolve().parents[2]
 
-TASK = """
-name = "trust"
-catalog = "actuator_module"
-[base]
-x = [-0.2, 0.0]
-y = [0.0, 0.0]
-z = [0.0, 0.0]
-[search]
-joints = [2]
-trials = {trials}
-seed = 5
-sampler = "random"
-[[targets]]
-position = [{tx}, 0.05, 0.30]
-"""
 
 
 def _task(tmp_path: Path, trials: int = 6, tx: float = 0.15, name: str = "t") -> Path:
     path = tmp_path / f"{name}.toml"
-    path.write_text(TASK.format(trials=trials, tx=tx))
+    path.write_text(two_joint_task("trust", trials, ((tx, 0.05, 0.30),)))
     return path
 
 
