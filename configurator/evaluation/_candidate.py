@@ -10,7 +10,7 @@ one candidate becomes a result with a reason.
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -18,6 +18,9 @@ from grammar import Assembly, Environment, GrammarError, Grammar, PostureCheck, 
 
 from ._design import Design
 from ..task._task import Task
+
+if TYPE_CHECKING:
+    from ..kinematics._ik import IKOptions
 
 
 #: Objectives are kept to 1e-9 (m for E_x, N m for E_tau).
@@ -108,12 +111,15 @@ def posture_check(assembly: Assembly, chain: SerialChain, environment: Environme
     return PostureCheck(assembly, chain, environment)
 
 
-def evaluate_design(grammar: Grammar, task: Task, design: Design, *, collisions: bool = True) -> CandidateResult:
+def evaluate_design(grammar: Grammar, task: Task, design: Design, *, collisions: bool = True,
+                    ik: "IKOptions | None" = None) -> CandidateResult:
     """Evaluate one design for a task; never raises for a problem of the candidate itself.
 
     ``collisions=False`` checks self-overlap at the zero posture only, as before the posture
-    check existed (the baseline of ``tools/collision.py``).
+    check existed (the baseline of ``tools/collision.py``). ``ik``: solver settings (default
+    :class:`configurator.kinematics._ik.IKOptions`).
     """
+    from ..kinematics._ik import IKOptions
     from ._evaluate import evaluate
 
     base = np.asarray(design.base_xyz)
@@ -128,7 +134,7 @@ def evaluate_design(grammar: Grammar, task: Task, design: Design, *, collisions:
     overlaps = tuple((o.part_a, o.part_b, float(o.depth)) for o in report.overlaps)
     if report.violation > 0.0:
         return CandidateResult(True, float(report.violation), overlaps, placeholder, 0.0, 0.0, ())
-    result = evaluate(chain, task.targets, posture_check=check.excess if collisions else None)
+    result = evaluate(chain, task.targets, options=ik or IKOptions(), posture_check=check.excess if collisions else None)
     if not result.ok:
         return CandidateResult(False, 0.0, (), placeholder, 0.0, 0.0, (), f"evaluation: {result.reason}")
     effort = np.array([j.effort for j in chain.joints])

@@ -20,8 +20,12 @@ in :mod:`configurator._lm`, compiled once per joint count):
 4. **Collisions** - given a ``posture_check`` (postures -> penetration beyond the allowances
    [m], 0 when collision-free; built by the caller, the IK knows only the chain), the chosen
    postures are checked; for a target whose posture collides, the choice of step 3 is made
-   again among its collision-free results only, and where none is free, the least penetrating
-   result is kept and its depth reported (``IKSolution.collision``).
+   again among its collision-free results only. A target with no free result as accurate as its
+   best colliding one is solved again
+   (accuracy steps only) from ``retry_starts`` more postures: first the free postures chosen at
+   the other targets (a neighbouring target's branch is usually free here too), then fresh
+   pseudo-random ones. Where still none is free, the least penetrating result is kept and its
+   depth reported (``IKSolution.collision``).
 
 Reachability is the caller's business: judge it by the returned errors, never by a status.
 
@@ -67,6 +71,7 @@ class IKOptions:
         orientation_weight: [m/rad] how much 1 rad of orientation error weighs.
         tolerance: [m] residuals this close count as the same accuracy.
         torque_starts: distinct accurate postures per target that get the torque phase.
+        retry_starts: more starts for a target whose results all collide (step 4); 0 disables.
         seed: of the pseudo-random start postures (results are deterministic).
     """
 
@@ -80,6 +85,7 @@ class IKOptions:
     orientation_weight: float = 0.3
     tolerance: float = 1e-7
     torque_starts: int = 2
+    retry_starts: int = 16
     seed: int = 0
 
 
@@ -219,11 +225,35 @@ def solve_ik(chain: SerialChain, targets: list[Target], options: IKOptions = IKO
     chosen = _choose(pool, T, options.tolerance, regularise)
     collision = np.zeros(T)
     if posture_check is not None:
+        unchecked = chosen
         chosen, collision = _collision_free(pool, chosen, T, options.tolerance, regularise, posture_check)
+        # Stuck: no free result, or only free results less accurate than a colliding one.
+        stuck = np.flatnonzero((collision > 0.0) | (pool["rho"][chosen] > pool["rho"][unchecked] + options.tolerance))
+        if stuck.size and options.retry_starts > 0:
+            free = pool["q"][chosen[np.setdiff1d(np.arange(T), stuck)]]
+            retry = _retry(n, oriented, stuck, free, ref, [params, lo, hi], options)
+            pool = {key: np.concatenate([pool[key], retry[key]]) for key in pool}
+            chosen, collision = _collision_free(pool, chosen, T, options.tolerance, regularise, posture_check)
     R = pool["R"][chosen].reshape(T, 3, 3).transpose(0, 2, 1)  # column-major in, rows out
     error = np.linalg.norm(pool["p"][chosen] - ref[0:3].T, axis=1)
     return IKSolution(pool["q"][chosen], pool["p"][chosen], R, error, _orientation_error(R, targets),
                       pool["tau"][chosen], collision)
+
+
+def _retry(n: int, oriented: bool, stuck: np.ndarray, free: np.ndarray, ref: np.ndarray, shared: list,
+           options: IKOptions) -> dict[str, np.ndarray]:
+    """Step 4's second round: pool rows for the ``stuck`` targets from ``retry_starts`` postures
+    each, the other targets' free postures ``free`` (M, N) first, then pseudo-random ones."""
+    lo, hi = shared[1], shared[2]
+    extra = _start_postures(tuple(lo), tuple(hi), options.retry_starts + 1, options.seed + 1)[1:]
+    starts = np.vstack([free, extra])[:options.retry_starts]
+    R = starts.shape[0]
+    q0 = np.tile(starts, (stuck.size, 1)).T
+    refs = np.repeat(ref[:, stuck], R, axis=1)
+    out = _run((n, oriented, "plain", (options.iterations,)), stuck.size * R, q0, refs, shared)
+    out["target"] = np.repeat(stuck, R)
+    out["torque"] = np.linalg.norm(out["tau"], axis=1)
+    return out
 
 
 def _collision_free(pool: dict[str, np.ndarray], chosen: np.ndarray, T: int, tolerance: float, by_torque: bool,

@@ -3,15 +3,17 @@ at a target is rejected, the floor rejects a hanging arm, an obstacle changes th
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
 from configurator.evaluation._candidate import evaluate_design
 from configurator.evaluation._design import Design
-from configurator.kinematics._ik import solve_ik
+from configurator.kinematics._ik import IKOptions, solve_ik
 from configurator.results._pareto import non_dominated
 from configurator.task._target import Target
-from configurator.task._task import task_from_dict
+from configurator.task._task import load_task, task_from_dict
 from grammar import Derivation, Environment, Obstacle, PostureCheck, derive
 from grammar._spatial import homogeneous
 from testkit import grammar_of
@@ -45,9 +47,30 @@ def test_the_ik_takes_the_elbow_the_obstacle_leaves_free() -> None:
         assert np.max(check.excess(np.array([[0.0, np.pi / 2], [np.pi / 2, -np.pi / 2]]))) > 0.0
 
 
-def test_a_design_that_must_fold_back_onto_itself_is_rejected() -> None:
+def test_a_target_whose_starts_all_collide_is_solved_again_from_the_others_free_postures() -> None:
+    # A 4-joint design a search proposed on Target-3: from the 8 first starts every accurate
+    # posture at one target puts attachment 2 into attachment 3; the retry finds a free one.
+    task = load_task(Path(__file__).parents[2] / "examples" / "general_target3.toml")
+    design = Design.from_json({"base": "axis_x180", "links": ["link_ny/origin/axis_z180", "link_py/origin/axis_z90",
+                                                              "link_py/origin/axis_z0", "link_nx@origin"],
+                               "lengths": [0.4416, 0.5997, 0.3535, 0.1361], "base_xyz": [0.72, -0.1727, -0.0032]})
+    a = derive(grammar_of("general"), design.derivation, design.base_xyz)
+    chain = a.chain().with_payload(task.payload)
+    check = PostureCheck(a, chain, task.environment)
+    once = solve_ik(chain, list(task.targets), IKOptions(retry_starts=0), posture_check=check.excess)
+    assert np.max(once.collision) > 0.0
+    sol = solve_ik(chain, list(task.targets), posture_check=check.excess)
+    assert np.all(sol.collision == 0.0) and np.all(check.excess(sol.q) == 0.0)
+    # Targets that were free before keep their accuracy (the retry only adds results).
+    free = once.collision == 0.0
+    assert np.all(sol.position_error[free] <= once.position_error[free] + 1e-7)
+
+
+def test_a_design_that_must_fold_back_onto_itself_never_reports_the_fold() -> None:
     # Links 0.6, 0.1, 0.6: the tip comes back to 0.1 m from the base only with link 3 folded over
     # link 1, 0.1 m apart centre to centre: 0.05 m into each other (0.15 m thick, allowance 0).
+    # From the first starts alone every result is the fold: the design is infeasible, by its
+    # penetration. The retry of the IK finds free postures, all far from the target.
     g = grammar_of("general")
     derivation = Derivation("axis_z0", (YAW, YAW, "link_px@origin"), (0.6, 0.1, 0.6))
     design = Design(derivation, (0.0, 0.0, 0.0))
@@ -56,7 +79,9 @@ def test_a_design_that_must_fold_back_onto_itself_is_rejected() -> None:
     task = _task([folded.tolist()], {"surface": False})
     unchecked = evaluate_design(g, task, design, collisions=False)
     assert unchecked.feasible and unchecked.e_x < 1e-6  # reachable, but only by folding
-    result = evaluate_design(g, task, design)
+    retried = evaluate_design(g, task, design)
+    assert retried.ok and (not retried.feasible or (retried.e_x > 0.05 and retried.clearance >= -1e-9))
+    result = evaluate_design(g, task, design, ik=IKOptions(retry_starts=0))
     assert result.ok and not result.feasible
     # The violation is the least penetration over all starts, here the fold's 0.05 m or less.
     assert 0.0 < result.violation <= 0.05 + 1e-6
