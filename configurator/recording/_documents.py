@@ -31,10 +31,17 @@ def candidate_summary(record: TrialRecord, place: int | None, front_size: int) -
     lines += [f"- joints: {design.joints}", f"- base at ({base}) m"]
     if not result.ok:
         lines += [f"- **failed**: {result.reason}"]
-    elif result.violation > 0.0:
+    elif result.violation > 0.0 and result.overlaps:
         pairs = "; ".join(f"{a} / {b} ({1000 * d:.1f} mm)" for a, b, d in result.overlaps)
         lines += [f"- **rejected, parts overlap** ({1000 * result.violation:.1f} mm beyond the allowance): {pairs}",
                   "- shown in the zero posture, the overlapping parts in red"]
+    elif result.violation > 0.0:
+        # Free at the zero posture; at some target no posture the IK found is collision-free.
+        hit = [(k, t) for k, t in enumerate(result.targets, start=1) if t.collisions]
+        where = "; ".join(f"target {k}: " + ", ".join(f"{a} / {b} ({1000 * d:.1f} mm)" for a, b, d in t.collisions)
+                          for k, t in hit)
+        lines += [f"- **rejected, parts collide at a target posture** ({1000 * result.violation:.1f} mm beyond "
+                  f"the allowance): {where}", "- shown at each target posture, the colliding parts in red"]
     else:
         reached = sum(1 for t in result.targets if t.error < REACHED_TOLERANCE)
         lines += [f"- E_x = {result.e_x:.4f} m ({reached} of {len(result.targets)} targets within "

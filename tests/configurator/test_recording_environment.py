@@ -12,8 +12,11 @@ import pytest
 
 from configurator.evaluation._candidate import build, evaluate_design
 from configurator.evaluation._design import Design
+from configurator.kinematics._ik import IKOptions
 from configurator.recording import _layout as L
 from configurator.recording import _recording as R
+from configurator.recording._documents import candidate_summary
+from configurator.results._results import TrialRecord
 from configurator.search._search import ATTR_DESIGN, ATTR_RESULT
 from configurator.task._task import task_from_dict
 from grammar import Derivation, base_underside, derive
@@ -36,7 +39,8 @@ def _record(tmp_path: Path, environment: dict, base: tuple[float, float, float] 
     study = optuna.create_study(directions=["minimize", "minimize"])
     results = []
     for design in designs:
-        result = evaluate_design(g, task, design)
+        # Without the IK's retry only the fold is found: its colliding parts are what is drawn.
+        result = evaluate_design(g, task, design, ik=IKOptions(retry_starts=0))
         results.append(result)
         study.add_trial(optuna.trial.create_trial(values=[result.e_x, result.e_tau],
                                                   user_attrs={ATTR_DESIGN: design.to_json(), ATTR_RESULT: result.to_json()}))
@@ -48,6 +52,10 @@ def test_colliding_parts_red_at_the_posture_where_they_collide(tmp_path: Path) -
     (target,) = result.targets
     colliding = {name for pair in target.collisions for name in pair[:2]}
     assert {"attachment_1", "attachment_3"} <= colliding
+    # Its summary names the posture collision, not a zero-posture overlap it does not have.
+    text = candidate_summary(TrialRecord(0, "COMPLETE", Design(FOLDED, (0.0, 0.0, 0.0)), result, {}), None, 0)
+    assert "collide at a target posture" in text and "target 1: attachment_1 / attachment_3" in text
+    assert "parts overlap" not in text
     boxes = one(rows, L.PARTS.format(k=1), 0)
     chain = build(g, Design(FOLDED, (0.0, 0.0, 0.0))).chain()
     owners = [b.name for b in chain.bodies for _ in b.boxes]
