@@ -60,6 +60,12 @@ class FrontDesign:
         return self.run_dir / DESIGNS_DIR / f"trial-{self.trial}{suffix}"
 
     @property
+    def clearance(self) -> float:
+        """[m] The least signed distance between parts (and to the environment) over the design's
+        target postures, less each pair's allowance: >= 0 for a design on the front."""
+        return self.result.clearance
+
+    @property
     def urdf_path(self) -> Path:
         """``designs/trial-<n>.urdf`` (written by :meth:`Run.write`)."""
         return self._file(".urdf")

@@ -85,6 +85,7 @@ def test_a_task_built_in_code_is_validated_like_a_file(tmp_path: Path) -> None:
     run = cf.solve(task, out=tmp_path / "run", recording=False)
     assert len(run.trials()) == 3
     assert {d.trial for d in run.front()} <= {t.number for t in run.trials() if t.feasible}
+    assert all(d.clearance >= -1e-9 and d.clearance == d.result.clearance for d in run.front())
 
 
 def test_benchmarks_use_only_public_names() -> None:
