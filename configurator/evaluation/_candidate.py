@@ -21,6 +21,7 @@ from ..task._task import Task
 
 if TYPE_CHECKING:
     from ..kinematics._ik import IKOptions
+    from ..kinematics._refine import RefineOptions
 
 
 #: Objectives are kept to 1e-9 (m for E_x, N m for E_tau).
@@ -161,11 +162,13 @@ def _collisions(check: PostureCheck, q: np.ndarray) -> tuple[tuple[str, str, flo
     return tuple((o.part_a, o.part_b, float(o.depth)) for o in check.report(q).overlaps)
 
 
-def refine_design(grammar: Grammar, task: Task, design: Design, weight: float) -> Design:
+def refine_design(grammar: Grammar, task: Task, design: Design, weight: float,
+                  options: "RefineOptions | None" = None) -> Design:
     """The design with its base position and continuous lengths refined for the task's targets
-    (:mod:`configurator.kinematics._refine`, ``weight`` [m^2] its torque pull); the design itself
-    when it does not derive, overlaps, has orientation targets, or refined it would overlap."""
-    from ..kinematics._refine import refine_continuous
+    (:mod:`configurator.kinematics._refine`, ``weight`` [m^2] its torque pull, ``options`` its
+    settings); the design itself when it does not derive, overlaps, has orientation targets,
+    or refined it would overlap."""
+    from ..kinematics._refine import RefineOptions, refine_continuous
 
     try:
         assembly = build(grammar, design)
@@ -184,7 +187,8 @@ def refine_design(grammar: Grammar, task: Task, design: Design, weight: float) -
 
     base, lengths = refine_continuous(chain, chain_at, design.base_xyz, design.derivation.lengths, ranges,
                                       np.array(task.base_ranges, dtype=float),
-                                      np.array([t.position for t in task.targets], dtype=float), weight)
+                                      np.array([t.position for t in task.targets], dtype=float), weight,
+                                      options or RefineOptions())
     refined = Design(replace(design.derivation, lengths=lengths), base)
     try:
         refined_assembly = build(grammar, refined)

@@ -5,12 +5,16 @@ static torques at the targets are smooth in the base position ``b`` [m], the con
 lengths and the postures ``q_t`` at every target. From the proposed values (postures from the
 IK of the proposed design), a bounded Levenberg-Marquardt minimises
 
-    sum_t ||x_t(q_t, b, l) - x_ref_t||^2 + w sum_t ||tau_t(q_t, b, l)||^2,   w = weight / S^2
+    sum_t h(||x_t(q_t, b, l) - x_ref_t||) + w sum_t ||tau_t(q_t, b, l)||^2,   w = weight / S^2
 
 (``S`` the proposed chain's torque scale, :func:`configurator.kinematics._kinematics.torque_scale`),
-subject to the base box, the length ranges and the joint limits. Squares, not norms: the sums of
-norms kink at zero, exactly at the designs we want. ``weight`` [m^2] picks the point of the
-design's local trade-off between error and torque (the search proposes it).
+subject to the base box, the length ranges and the joint limits. ``h(e) = e^2`` up to the knee
+(1 cm), ``2 knee e - knee^2`` beyond it (Huber), solved by reweighting the rows (IRLS). Squares
+near zero: the sums of norms kink at zero, exactly at the designs we want. Norms far from it:
+what E_x reports is a sum of norms, and squares would rather miss every target a little than
+one target by much (Target-1's all-yaw arm: 0.75 m in squares, 0.51 m in norms, which puts three
+targets on its plane and misses the high one). ``weight`` [m^2] picks the point of the design's
+local trade-off between error and torque (the search proposes it).
 
 Lengths enter through the packed chain (:func:`pack`): each length ``l_i`` of joint ``i`` moves
 joint ``i + 1``'s origin and the end effector (affinely) and changes joint ``i``'s lumped mass and
@@ -43,6 +47,7 @@ from ._kinematics import EE_SIZE, PER_JOINT, chain_expr, pack, param_size, torqu
 DEGREE = 4  #: highest power of a length in a packed entry (module docstring)
 _NODES = np.linspace(0.0, 1.0, DEGREE + 1)  # normalised lengths the chain is packed at
 _FIT_TOLERANCE = 1e-9  # [packed units] a polynomial must reproduce an extra packing this well
+KNEE = 0.01  #: [m] RefineOptions.knee
 
 
 @dataclass(frozen=True)
@@ -53,10 +58,15 @@ class RefineOptions:
         iterations: LM steps per start. starts: the IK posture, then mirrored postures.
         tolerance: [-] stop when a step lowers the cost by less than this share of it.
         floor: [m^2] stop below this cost (1e-12: a micrometre of error in all).
+        knee: [m] a target's error counts squared up to this, then by its norm (0: squared
+            throughout). Squares are smooth at the zero-error designs we want; beyond the
+            knee the refinement minimises what E_x reports, a sum of norms, so a design that
+            cannot reach every target misses one and hits the others instead of missing all.
     """
 
-    iterations: int = 25
+    iterations: int = 40
     starts: int = 2
+    knee: float = KNEE
     tolerance: float = 1e-4
     floor: float = 1e-12
 
@@ -187,22 +197,45 @@ def refine(model: LengthModel, chain: SerialChain, targets: np.ndarray, q_starts
     hi = np.concatenate([base_box[:, 1], np.where(model.continuous, 1.0, u0), np.tile(chain.upper, T)])
     base0 = model.base0
     best: Refined | None = None
+    position_rows = np.tile(np.r_[np.ones(3, dtype=bool), np.zeros(n, dtype=bool)], T)
     for q0 in q_starts:
         x = np.clip(np.concatenate([base0, u0, np.ravel(q0)]), lo, hi)
-        x, cost = _lm(lambda z: f(z, model.P0, model.C, base0, targets.T, w), x, lo, hi, options)
+        x, cost = _lm(lambda z: f(z, model.P0, model.C, base0, targets.T, w), x, lo, hi, options, position_rows)
         if best is None or cost < best.cost:
             best = Refined(tuple(map(float, x[:3])), tuple(map(float, x[3 : 3 + n])), x[3 + n :].reshape(T, n), cost)
     return best
 
 
-def _lm(f: Callable, x: np.ndarray, lo: np.ndarray, hi: np.ndarray, options: RefineOptions) -> tuple[np.ndarray, float]:
-    """Projected Levenberg-Marquardt on 0.5 ||r(x)||^2 within [lo, hi] (as configurator._lm)."""
+def _huber(r: np.ndarray, position_rows: np.ndarray, knee: float) -> tuple[float, np.ndarray]:
+    """(cost, row weights): each target's squared position error up to ``knee`` [m], then
+    linear in its norm (``2 knee ||e|| - knee^2``), plus the squared torque rows; the weights
+    ``min(1, knee / ||e||)`` make a weighted least-squares step a Gauss-Newton step of it.
+    ``knee <= 0``: plain squares, unit weights."""
+    weights = np.ones(r.size)
+    if not knee > 0.0:
+        return float(r @ r), weights
+    e = r[position_rows].reshape(-1, 3)
+    norm = np.linalg.norm(e, axis=1)
+    big = norm > knee
+    cost = float(np.sum(np.where(big, 2.0 * knee * norm - knee**2, norm**2)) + r[~position_rows] @ r[~position_rows])
+    weights[position_rows] = np.repeat(np.where(big, knee / np.maximum(norm, 1e-300), 1.0), 3)
+    return cost, weights
+
+
+def _lm(f: Callable, x: np.ndarray, lo: np.ndarray, hi: np.ndarray, options: RefineOptions,
+        position_rows: np.ndarray) -> tuple[np.ndarray, float]:
+    """Projected Levenberg-Marquardt within [lo, hi] (as configurator._lm) on the cost of
+    :func:`_huber`, reweighted after every accepted step (IRLS)."""
+    knee = options.knee
     r, J = f(x)
-    cost, lam = float(r @ r), 1e-3
+    cost, s = _huber(r, position_rows, knee)
+    lam = 1e-3
     for _ in range(options.iterations):
-        g = J.T @ r
+        root = np.sqrt(s)
+        rw, Jw = r * root, J * root[:, None]
+        g = Jw.T @ rw
         held = ((x <= lo) & (g > 0)) | ((x >= hi) & (g < 0)) | (lo == hi)
-        H = J.T @ J
+        H = Jw.T @ Jw
         H[held, :] = 0.0
         H[:, held] = 0.0
         scale = np.trace(H) / max(1, np.count_nonzero(~held)) + 1e-12
@@ -214,10 +247,10 @@ def _lm(f: Callable, x: np.ndarray, lo: np.ndarray, hi: np.ndarray, options: Ref
             continue
         x_new = np.clip(x + dx, lo, hi)
         r_new, J_new = f(x_new)
-        cost_new = float(r_new @ r_new)
+        cost_new, s_new = _huber(r_new, position_rows, knee)
         if cost_new < cost:
             gain = cost - cost_new
-            x, r, J, cost, lam = x_new, r_new, J_new, cost_new, max(lam / 3, 1e-12)
+            x, r, J, cost, s, lam = x_new, r_new, J_new, cost_new, s_new, max(lam / 3, 1e-12)
             if gain < options.tolerance * (cost + gain) or cost < options.floor:
                 break
         else:

@@ -28,7 +28,8 @@ from ..task._task import Task
 SPACE_VERSION = 2
 #: Bump when a candidate's evaluation changes its numbers (evaluation/, kinematics/).
 #: 2: "tpe" refines base and lengths before the evaluation (kinematics/_refine.py).
-#: 3: the IK solves a target again from more starts when all its accurate postures collide.
+#: 3: the IK solves a target again from more starts when all its accurate postures collide; the
+#: refinement counts errors beyond its knee (1 cm) by their norm.
 EVALUATION_VERSION = 3
 #: Task fields that do not change a trial's result (how long and with which randomness to search).
 NOT_RESULTS = frozenset({"name", "path", "catalog_path", "trials", "seed", "sampler",

@@ -10,7 +10,7 @@ import pytest
 
 import configurator as cf
 from configurator.evaluation._candidate import refine_design
-from configurator.kinematics._refine import LengthModel, residual_function
+from configurator.kinematics._refine import KNEE, LengthModel, RefineOptions, residual_function
 from grammar import Derivation, Grammar, load_catalog
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -69,6 +69,27 @@ def test_refinement_turns_a_scara_topology_into_the_zero_torque_design() -> None
     low, high = np.array(task.base_ranges).T
     assert np.all(low - 1e-12 <= refined.base_xyz) and np.all(np.array(refined.base_xyz) <= high + 1e-12)
     assert all(0.1 - 1e-12 <= v <= 0.6 + 1e-12 for v in refined.derivation.lengths)
+
+
+def test_far_from_the_targets_the_refinement_minimises_the_sum_of_errors() -> None:
+    # An all-yaw arm keeps its tip in one horizontal plane. Target-1 has three targets at
+    # z = 0.4 m and one at 0.9 m: the least sum of errors puts the plane at 0.4 m (E_x 0.5 m);
+    # least squares put it at the mean height 0.525 m (E_x 3 x 0.125 + 0.375 = 0.75 m). With
+    # the knee the three low targets are in the quadratic zone, balancing the high one's pull
+    # 2 knee: their plane sits knee / 3 above them, E_x = 0.5 + 2 knee / 3.
+    task = cf.load_task(ROOT / "examples" / "general_target1.toml")
+    g = Grammar(load_catalog(task.catalog_path))
+    assert sorted(t.position[2] for t in task.targets) == pytest.approx([0.4, 0.4, 0.4, 0.9])
+    links = ("link_py/origin/axis_z270", "link_pz/origin/axis_z180", "link_px@origin")
+    proposal = cf.Design(Derivation("axis_z270", links, (0.35, 0.35, 0.35)), (0.0, 0.0, 0.0))
+    e_x = {}
+    for knee in (0.0, KNEE):
+        refined = refine_design(g, task, proposal, 1e-2, RefineOptions(knee=knee))
+        result = cf.evaluate_design(g, task, refined)
+        assert result.feasible and result.e_tau < 1e-9
+        e_x[knee] = result.e_x
+    assert e_x[0.0] == pytest.approx(0.75, abs=2e-3)
+    assert e_x[KNEE] == pytest.approx(0.5 + 2 * KNEE / 3, abs=2e-3)
 
 
 def test_without_continuous_lengths_only_the_base_moves() -> None:
