@@ -37,16 +37,27 @@ BATCH = 16
 #: Most trials in the "bad" density: beyond it a seeded uniform subsample stands for them, so a
 #: draw's cost (24 samples against every kernel) stops growing with the study.
 ABOVE_CAP = 256
+#: Random trials before TPE starts, and the share of random trials after it [-]. The grammar
+#: has many topologies and the refinement makes each one's trade-off cheap to trace, so TPE's
+#: good density narrows early onto one family: on Target-1 with 3 joints, 1 of 4 seeds never
+#: found the yaw-pitch-pitch family without random trials, 0 of 4 with 20 % of them
+#: (hypervolume ratios at 40 s, mean 0.75 -> 0.87; lighting 0.87 -> 0.90, monitor 0.93 -> 0.92).
+STARTUP_TRIALS = 10
+EXPLORE = 0.2
 
 
 class RefitTPE(optuna.samplers.TPESampler):
     """Multivariate, grouped TPE (no constant liar) that refits every ``refit_fraction`` of growth."""
 
-    def __init__(self, seed: int | None = None, refit_fraction: float = REFIT_FRACTION, **kwargs: Any) -> None:
+    def __init__(self, seed: int | None = None, refit_fraction: float = REFIT_FRACTION, explore: float | None = None,
+                 **kwargs: Any) -> None:
+        kwargs.setdefault("n_startup_trials", STARTUP_TRIALS)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
             super().__init__(seed=seed, multivariate=True, group=True, constant_liar=False, **kwargs)
         self._refit_fraction = refit_fraction
+        self._explore = EXPLORE if explore is None else explore
+        self._explore_seed = 0 if seed is None else seed
         self._fits: dict[tuple, tuple[int, Any, Any]] = {}
         self._groups = _SearchSpaceGroup()
         self._grouped: set[int] = set()
@@ -69,11 +80,21 @@ class RefitTPE(optuna.samplers.TPESampler):
         self._search_space_group._search_spaces = list(self._groups.search_spaces)
         return {name: d for space in self._groups.search_spaces for name, d in sorted(space.items()) if not d.single()}
 
+    def _explores(self, trial: FrozenTrial) -> bool:
+        """This trial is drawn at random (seeded by the sampler's seed and the trial number)."""
+        return self._explore > 0.0 and np.random.default_rng((self._explore_seed, trial.number)).random() < self._explore
+
     def _sample_relative(self, study: optuna.Study, trial: FrozenTrial,
                          search_space: dict[str, BaseDistribution]) -> dict[str, Any]:
-        if not search_space or len(self._finished) < self._n_startup_trials:
+        if not search_space or len(self._finished) < self._n_startup_trials or self._explores(trial):
             return {}
         return self._sample(study, trial, search_space)
+
+    def sample_independent(self, study: optuna.Study, trial: FrozenTrial, param_name: str,
+                           param_distribution: BaseDistribution) -> Any:
+        if self._explores(trial):
+            return self._random_sampler.sample_independent(study, trial, param_name, param_distribution)
+        return super().sample_independent(study, trial, param_name, param_distribution)
 
     def _sample(self, study: optuna.Study, trial: FrozenTrial, search_space: dict[str, BaseDistribution]) -> dict[str, Any]:
         trials = self._finished
@@ -106,3 +127,4 @@ class RefitTPE(optuna.samplers.TPESampler):
         best = np.argmax(acquisition, axis=1) + m * np.arange(count)
         # Popped from the end: reverse so the first draw is served first.
         return [{name: values[i].item() for name, values in samples.items()} for i in best[::-1]]
+

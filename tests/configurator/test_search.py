@@ -296,3 +296,23 @@ def test_user_attributes_stay_small_and_read_back_whole(tmp_path: Path) -> None:
         attrs = run.study.trials[r.number].user_attrs
         assert [attrs[f"target_{k}"]["reached"] for k in range(1, len(task.targets) + 1)] == [
             list(t.reached) for t in r.result.targets]
+
+
+def test_the_default_sampler_draws_a_seeded_fifth_of_its_trials_at_random() -> None:
+    # Which trials are random depends on the seed and the trial number only: the same on a
+    # resumed study, in another worker, and on a rerun with the same seed.
+    from configurator.search._sampler import EXPLORE
+
+    def random_trials(seed: int) -> set[int]:
+        sampler = make_sampler("tpe", seed)
+        return {n for n in range(2000) if sampler._explores(_numbered(n))}
+
+    a, b, other = random_trials(0), random_trials(0), random_trials(1)
+    assert a == b and a != other
+    assert abs(len(a) / 2000 - EXPLORE) < 0.03
+
+
+def _numbered(number: int) -> optuna.trial.FrozenTrial:
+    trial = optuna.trial.create_trial(value=0.0)
+    trial.number = number
+    return trial
