@@ -75,16 +75,20 @@ def test_verify_fails_on_a_changed_torque(copy: Path, capsys: pytest.CaptureFixt
 def test_verify_fails_on_a_posture_that_collides(copy: Path, capsys: pytest.CaptureFixture) -> None:
     # A posture that collides (found with the project's check), with reached, error, torque and
     # the sums made consistent with it: only the collision is left to find.
+    # Of the front's designs, the first that some posture makes collide (not every design can).
     front = json.loads((copy / "pareto.json").read_text())
-    d = front["designs"][0]
     task = load_task(TASK)
-    design = Design.from_json(d["design"])
-    assembly = build(Grammar(load_catalog(task.catalog_path)), design)
-    chain = assembly.chain().with_payload(task.payload)
-    check = posture_check(assembly, chain, task.environment)
-    Q = np.random.default_rng(0).uniform(chain.lower, chain.upper, size=(400, chain.dof))
-    q = Q[np.argmax(check.excess(Q) > 1e-3)]
-    assert check.excess(q[None])[0] > 1e-3
+    grammar = Grammar(load_catalog(task.catalog_path))
+    for d in front["designs"]:
+        assembly = build(grammar, Design.from_json(d["design"]))
+        chain = assembly.chain().with_payload(task.payload)
+        check = posture_check(assembly, chain, task.environment)
+        Q = np.random.default_rng(0).uniform(chain.lower, chain.upper, size=(400, chain.dof))
+        q = Q[np.argmax(check.excess(Q) > 1e-3)]
+        if check.excess(q[None])[0] > 1e-3:
+            break
+    else:
+        pytest.fail("no design of the front collides at any of 400 random postures")
     model = pin.buildModelFromUrdf(str(copy / d["urdf"]))
     data = model.createData()
     t = d["targets"][0]
