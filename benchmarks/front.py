@@ -3,23 +3,30 @@
 Tasks: lighting, monitor, general_target1 with 3 joints, general_target3 with 4 joints; seeds
 0, 1, 2; searches: the default (``tpe``: TPE over the grammar, CasADi refining base and lengths),
 ``tpe-plain`` (the search before issue 12), NSGA-II and random. Each run gets the same wall-clock
-budget (``--seconds``, the search alone: the run is stopped through the public API's ``stop``)
-and, separately, the same number of trials (``--trials``).
+budget (``--seconds``, 60 s: about the examples' 1000 trials of the default search; the search
+alone, stopped through the public API's ``stop``). Equal trials are the first ``--trials`` trials
+of each run: the samplers never see the budget, so a run's first N trials are exactly what an
+N-trial run with the same seed does (every run here gets past 300 trials in 60 s; a run that
+does not is flagged).
 
 A front's quality is its hypervolume divided by that of the reference front: the non-dominated
-union of every feasible design found on that task in this run. Objectives are divided by the
-task's reference point, 1.1 x the reference front's nadir, fixed per task in ``REFERENCE`` (from
-the full run of this script; a task missing there uses this run's union). The last line:
+union of every feasible design found on that task in this run and in the longer runs of
+``--reference`` (kept in ``benchmarks/front_reference/<task>.json``). Objectives are divided by the
+task's reference point, fixed per task in ``REFERENCE``: 1.1 x the nadir of the reference front,
+but at least ``FLOOR`` (1 mm per target, 1e-3 N m) so that a front that is a single ideal point
+(Target-3's SCARA at E_x = E_tau = 0) still grades a near miss instead of scoring it 0. A task
+missing from ``REFERENCE`` uses this run's union. The last line:
 
     front: default D tpe-plain T nsga2 N random R
 
 with the median ratio at equal wall time over tasks and seeds. ``--quick`` runs two tasks
-(lighting, general_target3), three seeds and shorter budgets in at most about 10 minutes.
+(lighting, general_target3), three seeds, 20 s and 100 trials, in about 9 minutes.
 The full run also reports, for Target-3 with 4 joints, the first trial of the default search
 at which every target is within 1 mm with E_tau <= 1e-3 N m, on seeds 0-4 within the example's
 budget (issue 12, point 4).
 
-    python benchmarks/front.py [--quick] [--seconds 60] [--trials 400] [--out runs/front]
+    python benchmarks/front.py [--quick] [--seconds 60] [--trials 300] [--out runs/front]
+    python benchmarks/front.py --reference [--tasks lighting,monitor]   # the longer runs
 """
 
 from __future__ import annotations
@@ -31,6 +38,7 @@ sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__)
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 import argparse
+import json
 import shutil
 import statistics
 import time
@@ -44,7 +52,45 @@ SAMPLERS = ("tpe", "tpe-plain", "nsga2", "random")
 LABELS = {"tpe": "default", "tpe-plain": "tpe-plain", "nsga2": "nsga2", "random": "random"}
 #: Per task, the reference point (E_x [m], E_tau [N m]): 1.1 x the nadir of the reference front.
 REFERENCE: dict[str, tuple[float, float]] = {}
+SEEDS = (0, 1, 2)
 SCARA_TOL = (1e-3, 1e-3)  # every target within 1 mm [m]; E_tau at most 1e-3 [N m]
+FLOOR = (1e-3, 1e-3)  # least reference point: [m] per target, [N m]
+#: The longer runs of ``--reference``: (sampler, trials, seeds) per task.
+LONG_RUNS = (("tpe", 2000, (10, 11)), ("nsga2", 4000, (10,)), ("random", 4000, (10,)))
+REFERENCE_DIR = ROOT / "benchmarks" / "front_reference"
+
+
+def load_reference(name: str) -> list[tuple[int, float, float]]:
+    """The reference front of the longer runs (``--reference``), empty when not made."""
+    path = REFERENCE_DIR / f"{name}.json"
+    if not path.exists():
+        return []
+    return [(-1, x, t) for x, t in json.loads(path.read_text())["front"]]
+
+
+def reference_point(name: str, front: list[tuple[int, float, float]]) -> tuple[float, float]:
+    """1.1 x the nadir of ``front``, at least FLOOR (E_x's floor scaled by the task's targets)."""
+    targets = len(cf.load_task(ROOT / "examples" / f"{name}.toml").targets)
+    return (max(1.1 * max(x for _, x, _ in front), FLOOR[0] * targets),
+            max(1.1 * max(t for _, _, t in front), FLOOR[1]))
+
+
+def make_reference(tasks: tuple[str, ...], out: Path) -> None:
+    """Run LONG_RUNS per task; write each reference front and print its reference point."""
+    REFERENCE_DIR.mkdir(exist_ok=True)
+    for name in tasks:
+        union = load_reference(name)
+        for sampler, trials, seeds in LONG_RUNS:
+            for seed in seeds:
+                r = search(name, sampler, seed, out / f"long_{name}_{sampler}_{seed}", None, trials)
+                print(f"  {name} {sampler} seed {seed}: {r['trials']} trials {r['seconds']:.0f} s", flush=True)
+                union += r["points"]
+        front = sorted({union[k][1:] for k in cf.non_dominated([(x, t) for _, x, t in union])})
+        (REFERENCE_DIR / f"{name}.json").write_text(json.dumps(
+            {"task": name, "joints": TASKS[name], "runs": [list(r[:2]) + [list(r[2])] for r in LONG_RUNS],
+             "front": [list(p) for p in front]}, indent=1) + "\n")
+        ref = reference_point(name, [(-1, x, t) for x, t in front])
+        print(f"{name}: {len(front)} points on the reference front, reference point ({ref[0]:.4g}, {ref[1]:.4g})")
 
 
 def points(run: "cf.Run") -> list[tuple[int, float, float]]:
@@ -83,46 +129,74 @@ def first_scara(seed: int, out: Path) -> int | None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true")
-    parser.add_argument("--seconds", type=float, default=None, help="wall budget per run (default 60, quick 15)")
-    parser.add_argument("--trials", type=int, default=None, help="trial budget per run (default 400, quick 60)")
+    parser.add_argument("--seconds", type=float, default=None, help="wall budget per run (default 60, quick 20)")
+    parser.add_argument("--trials", type=int, default=None, help="trial budget per run (default 300, quick 100)")
     parser.add_argument("--out", default=str(ROOT / "runs" / "front"))
+    parser.add_argument("--tasks", default=None, help="comma-separated task names (default all, quick two)")
+    parser.add_argument("--samplers", default=",".join(SAMPLERS), help="comma-separated, of " + ", ".join(SAMPLERS))
+    parser.add_argument("--no-scara", action="store_true", help="skip the SCARA check of the full run")
+    parser.add_argument("--reference", action="store_true", help="make the longer runs' reference fronts")
     args = parser.parse_args()
-    seconds = args.seconds or (15.0 if args.quick else 60.0)
-    trials = args.trials or (60 if args.quick else 400)
-    tasks = QUICK_TASKS if args.quick else tuple(TASKS)
+    samplers = tuple(args.samplers.split(","))
+    seconds = args.seconds or (20.0 if args.quick else 60.0)
+    trials = args.trials or (100 if args.quick else 300)
+    tasks = tuple(args.tasks.split(",")) if args.tasks else QUICK_TASKS if args.quick else tuple(TASKS)
     out = Path(args.out)
+    if args.reference:
+        make_reference(tasks, out)
+        return
     results: dict[tuple, dict] = {}
     for name in tasks:
-        for seed in (0, 1, 2):
-            for sampler in SAMPLERS:
-                for mode, budget in (("time", seconds), ("trials", None)):
-                    key = (name, seed, sampler, mode)
-                    results[key] = search(name, sampler, seed, out / "_".join(map(str, key)), budget,
-                                          100_000 if mode == "time" else trials)
-                    r = results[key]
-                    print(f"  {name} seed {seed} {sampler:<9} {mode:<6} {r['trials']:5d} trials "
-                          f"{r['seconds']:6.1f} s", flush=True)
+        for seed in SEEDS:
+            for sampler in samplers:
+                key = (name, seed, sampler)
+                r = results[key] = search(name, sampler, seed, out / "_".join(map(str, key)), seconds, 100_000)
+                short = "" if r["trials"] >= trials else f"  (fewer than {trials}: its equal-trials front is all of it)"
+                print(f"  {name} seed {seed} {sampler:<9} {r['trials']:5d} trials {r['seconds']:6.1f} s{short}", flush=True)
     print()
-    print(f"hypervolume / reference front's, at {seconds:g} s per run and at {trials} trials per run")
-    print(f"{'task':<17}{'mode':<8}" + "".join(f"{LABELS[s]:>11}" for s in SAMPLERS) + "   reference point")
-    medians: dict[str, list[float]] = {s: [] for s in SAMPLERS}
+    print(f"hypervolume / reference front's, at {seconds:g} s per run (time) and at its first {trials} trials (trials)")
+    print(f"{'task':<17}{'mode':<8}" + "".join(f"{LABELS[s]:>11}" for s in samplers) + "   reference point")
+    medians: dict[str, list[float]] = {s: [] for s in samplers}
+    behind: list[str] = []  # tasks where the default's median is not above every other's
+    made: dict[str, tuple[float, float]] = {}  # reference points computed here (not in REFERENCE)
     for name in tasks:
-        union = [p for k, r in results.items() if k[0] == name for p in r["points"]]
+        union = load_reference(name) + [p for k, r in results.items() if k[0] == name for p in r["points"]]
         front = [union[i] for i in cf.non_dominated([(x, t) for _, x, t in union])]
-        ref = REFERENCE.get(name) or (1.1 * max(x for _, x, _ in front) + 1e-9, 1.1 * max(t for _, _, t in front) + 1e-9)
+        ref = REFERENCE.get(name)
+        if ref is None:
+            ref = made[name] = reference_point(name, front)
         best = ratio(front, ref, 1.0)
-        for mode in ("time", "trials"):
-            row = {s: [ratio(results[name, seed, s, mode]["points"], ref, best) for seed in (0, 1, 2)] for s in SAMPLERS}
+        for mode, last in (("time", None), ("trials", trials)):
+            row = {s: [ratio([p for p in results[name, seed, s]["points"] if last is None or p[0] < last], ref, best)
+                       for seed in SEEDS] for s in samplers}
             if mode == "time":
-                for s in SAMPLERS:
+                for s in samplers:
                     medians[s] += row[s]
-            print(f"{name:<17}{mode:<8}" + "".join(f"{statistics.median(row[s]):>11.3f}" for s in SAMPLERS)
+                if "tpe" in row and _behind(row):
+                    behind.append(name)
+            print(f"{name:<17}{mode:<8}" + "".join(f"{statistics.median(row[s]):>11.3f}" for s in samplers)
                   + f"   ({ref[0]:.4g} m, {ref[1]:.4g} N m)")
-    if not args.quick:
+        print(f"{'':<17}{'seeds':<8}" + "".join(f"{' '.join(f'{v:.2f}' for v in row[s]):>15}" for s in samplers))
+    if made:
+        print("reference points of this run (for REFERENCE): "
+              + ", ".join(f'"{k}": ({x:.4g}, {t:.4g})' for k, (x, t) in made.items()))
+    if "tpe" in samplers:
+        d = statistics.median(medians["tpe"])
+        print(f"goal: D >= 0.95 {'met' if d >= 0.95 else 'NOT met'} (D = {d:.3f}); default above the others "
+              f"on every task: {'yes' if not behind else 'no, not on ' + ', '.join(behind)}")
+    if not args.quick and not args.no_scara:
         hits = [first_scara(seed, out / f"scara_{seed}") for seed in range(5)]
         print("scara (Target-3, 4 joints, default search, first trial within 1 mm and 1e-3 N m), seeds 0-4: "
               + " ".join("-" if h is None else str(h) for h in hits))
-    print("front: " + " ".join(f"{LABELS[s]} {statistics.median(medians[s]):.3f}" for s in SAMPLERS))
+    print("front: " + " ".join(f"{LABELS[s]} {statistics.median(medians[s]):.3f}" for s in samplers))
+
+
+def _behind(row: dict[str, list[float]]) -> bool:
+    """The default's median is not above another's. A tie at 1 (both found the whole reference
+    front) is not behind: nothing can be above it."""
+    mine = statistics.median(row["tpe"])
+    others = [statistics.median(v) for s, v in row.items() if s != "tpe"]
+    return any(o > mine + 1e-9 or (o >= mine - 1e-9 and mine < 1.0 - 1e-9) for o in others)
 
 
 if __name__ == "__main__":
