@@ -75,6 +75,13 @@ def reference_point(name: str, front: list[tuple[int, float, float]]) -> tuple[f
             max(1.1 * max(t for _, _, t in front), FLOOR[1]))
 
 
+def _reference_json(name: str, front: list[tuple[float, float]]) -> str:
+    """The file of a reference front: its runs, then one (E_x [m], E_tau [N m]) point a line."""
+    head = json.dumps({"task": name, "joints": TASKS[name], "runs": [[s, n, list(seeds)] for s, n, seeds in LONG_RUNS]})
+    points = ",\n  ".join(json.dumps(list(p)) for p in front)
+    return head[:-1] + ',\n "front": [\n  ' + points + "\n ]}\n"
+
+
 def make_reference(tasks: tuple[str, ...], out: Path) -> None:
     """Run LONG_RUNS per task; write each reference front and print its reference point."""
     REFERENCE_DIR.mkdir(exist_ok=True)
@@ -86,9 +93,7 @@ def make_reference(tasks: tuple[str, ...], out: Path) -> None:
                 print(f"  {name} {sampler} seed {seed}: {r['trials']} trials {r['seconds']:.0f} s", flush=True)
                 union += r["points"]
         front = sorted({union[k][1:] for k in cf.non_dominated([(x, t) for _, x, t in union])})
-        (REFERENCE_DIR / f"{name}.json").write_text(json.dumps(
-            {"task": name, "joints": TASKS[name], "runs": [list(r[:2]) + [list(r[2])] for r in LONG_RUNS],
-             "front": [list(p) for p in front]}, indent=1) + "\n")
+        (REFERENCE_DIR / f"{name}.json").write_text(_reference_json(name, front))
         ref = reference_point(name, [(-1, x, t) for x, t in front])
         print(f"{name}: {len(front)} points on the reference front, reference point ({ref[0]:.4g}, {ref[1]:.4g})")
 
