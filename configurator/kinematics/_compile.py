@@ -9,7 +9,7 @@ Cache: ``$CONFIGURATOR_CACHE`` if set, else ``$XDG_CACHE_HOME/configurator`` (de
 ``~/.cache/configurator``), sub-folder ``casadi``. A file's name carries a hash of the CasADi
 version, the source of the modules that build the expressions, the compiler command and the
 function's own key, so editing the code or upgrading CasADi rebuilds instead of loading a stale
-library. Several processes may start at once: one holds a file lock on the entry (``fcntl``, or ``msvcrt`` on Windows) and
+library. Several processes may start at once: one holds a file lock on the entry (:mod:`configurator._lock`) and
 compiles into a temporary file that it renames into place (``os.replace`` is atomic), the others
 wait on the lock and then load the finished file; a reader never sees a half-written library.
 
@@ -23,7 +23,6 @@ and results between numpy and DM.
 
 from __future__ import annotations
 
-import contextlib
 import hashlib
 import os
 import platform
@@ -33,10 +32,12 @@ import tempfile
 import threading
 import warnings
 from pathlib import Path
-from typing import Callable, Iterator
+from typing import Callable
 
 import casadi as ca
 import numpy as np
+
+from .._lock import file_lock
 
 _COMPILER = ["gcc", "-O2", "-shared", "-fPIC"]
 _SOURCES = ("_kinematics.py", "_lm.py", "_compile.py")
@@ -102,41 +103,10 @@ def _library(name: str, tag: str, build: Callable[[], ca.Function]) -> Path:
     if target.exists():
         return target
     # Whoever gets the lock first compiles; the rest find the file when they get it.
-    with _file_lock(folder / f"{tag}.lock"):
+    with file_lock(folder / f"{tag}.lock"):
         if not target.exists():
             _compile(name, build(), target)
     return target
-
-
-@contextlib.contextmanager
-def _file_lock(path: Path) -> Iterator[None]:
-    """An exclusive lock between processes: ``fcntl.flock`` on POSIX, ``msvcrt.locking`` on
-    Windows (no fcntl there). The operating system drops either when its holder dies, so a
-    killed compile never leaves a lock behind."""
-    with open(path, "a+b") as f:
-        try:
-            import fcntl
-        except ImportError:  # Windows
-            import msvcrt
-
-            f.seek(0)
-            while True:
-                try:
-                    msvcrt.locking(f.fileno(), msvcrt.LK_LOCK, 1)  # retries for 10 s, then raises
-                    break
-                except OSError:
-                    continue
-            try:
-                yield
-            finally:
-                f.seek(0)
-                msvcrt.locking(f.fileno(), msvcrt.LK_UNLCK, 1)
-            return
-        fcntl.flock(f, fcntl.LOCK_EX)
-        try:
-            yield
-        finally:
-            fcntl.flock(f, fcntl.LOCK_UN)
 
 
 def _compile(name: str, function: ca.Function, target: Path) -> None:

@@ -9,12 +9,13 @@ always show the latest complete set. The study file is not part of the set and n
 from __future__ import annotations
 
 import contextlib
-import fcntl
 import os
 import shutil
 import time
 from pathlib import Path
 from typing import Iterator
+
+from .._lock import file_lock
 
 #: The folder of output sets inside a run folder, and the link to the current one.
 OUTPUTS_DIR, CURRENT = ".outputs", "current"
@@ -29,7 +30,7 @@ def output_set(run_dir: Path) -> Iterator[Path]:
     """
     base = Path(run_dir) / OUTPUTS_DIR
     base.mkdir(parents=True, exist_ok=True)
-    with _locked(base / ".lock"):
+    with file_lock(base / ".lock"):
         _remove_unpublished(base)
         staging = base / f"new-{os.getpid()}"
         staging.mkdir()
@@ -46,16 +47,6 @@ def output_set(run_dir: Path) -> Iterator[Path]:
         os.replace(link, base / CURRENT)  # the moment the new set becomes the run's outputs
         _link_names(Path(run_dir), published)
         _remove_unpublished(base)
-
-
-@contextlib.contextmanager
-def _locked(path: Path) -> Iterator[None]:
-    fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
-    try:
-        fcntl.flock(fd, fcntl.LOCK_EX)
-        yield
-    finally:
-        os.close(fd)
 
 
 def current_set(run_dir: Path) -> Path | None:

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import contextlib
 import datetime
-import fcntl
 import json
 import os
 import socket
@@ -25,6 +24,7 @@ from optuna.storages.journal._file import BaseJournalFileLock  # the documented 
 
 from .._errors import ConfiguratorError
 from .._files import JOURNAL_NAME
+from .._lock import lock, unlock
 
 #: RDB heartbeats [s]: a trial on another host whose process stops beating for GRACE_S is failed.
 HEARTBEAT_S, GRACE_S = 10, 30
@@ -58,14 +58,15 @@ class FlockJournalLock(BaseJournalFileLock):
         self._thread_lock.acquire()
         if self._depth == 0:
             self._fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
-            fcntl.flock(self._fd, fcntl.LOCK_EX)
+            lock(self._fd)
         self._depth += 1
         return True
 
     def release(self) -> None:
         self._depth -= 1
         if self._depth == 0 and self._fd is not None:
-            os.close(self._fd)  # closing the descriptor releases the flock
+            unlock(self._fd)
+            os.close(self._fd)
             self._fd = None
         self._thread_lock.release()
 

@@ -96,9 +96,11 @@ def test_benchmarks_use_only_public_names() -> None:
     assert not offenders, offenders
 
 
-def test_the_compile_cache_imports_without_fcntl() -> None:
-    # Windows has no fcntl: the IK must still import (the lock falls back to msvcrt there).
-    code = "import sys; sys.modules['fcntl'] = None; import configurator.kinematics._compile; print('ok')"
+def test_the_file_locks_import_without_fcntl() -> None:
+    # Windows has no fcntl: the compile cache, the journal and the output sets must still import
+    # (configurator._lock falls back to msvcrt there).
+    code = ("import sys; sys.modules['fcntl'] = None; import configurator.kinematics._compile, "
+            "configurator.search._storage, configurator.results._swap; print('ok')")
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=_env_with_repo())
     assert proc.returncode == 0 and proc.stdout.strip() == "ok", proc.stderr
 
