@@ -233,7 +233,10 @@ def solve_ik(chain: SerialChain, targets: list[Target], options: IKOptions = IKO
             free = pool["q"][chosen[np.setdiff1d(np.arange(T), stuck)]]
             retry = _retry(n, oriented, stuck, free, ref, [params, lo, hi], options)
             pool = {key: np.concatenate([pool[key], retry[key]]) for key in pool}
-            chosen, collision = _collision_free(pool, chosen, T, options.tolerance, regularise, posture_check)
+            # Choose again from the start: a stuck target's free but inaccurate choice must not
+            # hide an accurate free result of the retry.
+            chosen, collision = _collision_free(pool, _choose(pool, T, options.tolerance, regularise), T,
+                                                options.tolerance, regularise, posture_check)
     R = pool["R"][chosen].reshape(T, 3, 3).transpose(0, 2, 1)  # column-major in, rows out
     error = np.linalg.norm(pool["p"][chosen] - ref[0:3].T, axis=1)
     return IKSolution(pool["q"][chosen], pool["p"][chosen], R, error, _orientation_error(R, targets),

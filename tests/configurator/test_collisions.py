@@ -66,6 +66,24 @@ def test_a_target_whose_starts_all_collide_is_solved_again_from_the_others_free_
     assert np.all(sol.position_error[free] <= once.position_error[free] + 1e-7)
 
 
+def test_a_free_posture_found_by_the_retry_replaces_a_free_but_inaccurate_one() -> None:
+    # benchmarks/paper.py's hand-built SCARA on Target-3: at (0.9, 0.6, 0.5) every accurate
+    # posture of the first starts collides and a free one misses by 0.26 m; the retry finds an
+    # accurate free posture, and it must be the one chosen.
+    task = load_task(Path(__file__).parents[2] / "examples" / "general_target3.toml")
+    design = Design.from_json({"base": "axis_z0", "links": ["link_pz/origin/axis_z0", "link_px/origin/axis_z90",
+                                                            "link_px/origin/axis_z0", "link_px@origin"],
+                               "lengths": [0.5, 0.6, 0.6, 0.6], "base_xyz": [0.0, 0.0, 0.0]})
+    a = derive(grammar_of("general"), design.derivation, design.base_xyz)
+    chain = a.chain().with_payload(task.payload)
+    check = PostureCheck(a, chain, task.environment)
+    once = solve_ik(chain, list(task.targets), IKOptions(retry_starts=0), posture_check=check.excess)
+    assert np.all(once.collision == 0.0) and np.max(once.position_error) > 0.2
+    sol = solve_ik(chain, list(task.targets), posture_check=check.excess)
+    assert np.max(sol.position_error) < 1e-6
+    assert np.all(sol.collision == 0.0) and np.all(check.excess(sol.q) == 0.0)
+
+
 def test_a_design_that_must_fold_back_onto_itself_never_reports_the_fold() -> None:
     # Links 0.6, 0.1, 0.6: the tip comes back to 0.1 m from the base only with link 3 folded over
     # link 1, 0.1 m apart centre to centre: 0.05 m into each other (0.15 m thick, allowance 0).
