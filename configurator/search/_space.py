@@ -18,7 +18,7 @@ module type, as in both shipped catalogs):
                           log-uniform (:mod:`configurator.kinematics._refine`).
 
 With ``propose_continuous=False`` the base position and lengths are not parameters: they start
-at the box centre and mid-range and the refinement places them.
+at :func:`base_start` and mid-range and the refinement places them.
 """
 
 from __future__ import annotations
@@ -43,6 +43,7 @@ class DesignSpace:
         self.refine = refine
         self.propose_continuous = propose_continuous or not refine
         catalog = grammar.catalog
+        self._base_start = base_start(task)
         self._bases = list(grammar.bases)
         self._first_module = {b.id: b.module for b in catalog.base_mounts}
         self._several_modules = len(catalog.modules) > 1
@@ -69,9 +70,9 @@ class DesignSpace:
         n = joints[0] if len(joints) == 1 else int(trial.suggest_categorical("joints", list(joints)))
         base = self._bases[0] if len(self._bases) == 1 else trial.suggest_categorical("base", self._bases)
         xyz = []
-        for axis, (low, high) in zip("xyz", self.task.base_ranges):
+        for axis, (low, high), start in zip("xyz", self.task.base_ranges, self._base_start):
             if low == high or not self.propose_continuous:
-                xyz.append(0.5 * (low + high))
+                xyz.append(start if not self.propose_continuous else 0.5 * (low + high))
             else:
                 xyz.append(trial.suggest_float(f"base_{axis}", low, high))
         module = self._first_module[base]
@@ -97,6 +98,15 @@ class DesignSpace:
                 lengths.append(low + (high - low) * share)
         weight = trial.suggest_float("torque_weight", *TORQUE_WEIGHT, log=True) if self.refine else None
         return Design(Derivation(base, tuple(links), tuple(lengths)), (xyz[0], xyz[1], xyz[2])), weight
+
+
+def base_start(task: Task) -> tuple[float, float, float]:
+    """Where the refinement starts the base [m]: the point of the base box nearest the targets'
+    centroid. The base position has local optima (the arm's branches): on lighting, refining
+    the same topology from the box centre ends at E_x 0.028 m, 8.4 N m, from here at E_x 0,
+    6.8 N m. Near the targets the arm reaches them with the shortest lever arms."""
+    centroid = [sum(t.position[k] for t in task.targets) / max(1, len(task.targets)) for k in range(3)]
+    return tuple(min(max(c, low), high) for c, (low, high) in zip(centroid, task.base_ranges))  # type: ignore[return-value]
 
 
 def _way(connection: Connection) -> str:

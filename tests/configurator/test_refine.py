@@ -104,3 +104,23 @@ def test_without_continuous_lengths_only_the_base_moves() -> None:
     after = cf.evaluate_design(g, task, refined)
     assert refined.derivation == proposal.derivation and refined.base_xyz != proposal.base_xyz
     assert after.e_x < before.e_x
+
+
+def test_the_refinement_starts_the_base_at_the_box_point_nearest_the_targets() -> None:
+    # Lighting's targets have their centroid at (0.233, 0, 0.34) m, outside the base box
+    # x, z in [-1, 0]: the start is the box's nearest point, (0, 0, 0). The base has local optima:
+    # this topology refined from the box centre settles 2 cm off the targets at more torque.
+    from configurator.search._space import base_start
+
+    task = cf.load_task(ROOT / "examples" / "lighting.toml")
+    g = Grammar(load_catalog(task.catalog_path))
+    assert base_start(task) == pytest.approx((0.0, 0.0, 0.0))
+    links = ("attachment_2_straight_150/both_ends/r90", "attachment_2_straight_150/both_ends/r90",
+             "attachment_2_straight_150@both_ends")
+    results = {}
+    for name, start in (("near", base_start(task)), ("centre", (-0.5, 0.0, -0.5))):
+        refined = refine_design(g, task, cf.Design(Derivation("side", links, (None, None, None)), start), 1e-4)
+        results[name] = cf.evaluate_design(g, task, refined)
+        assert results[name].feasible
+    assert results["near"].e_x < 1e-3 and results["near"].e_tau < 7.0
+    assert results["centre"].e_x > 0.01 and results["centre"].e_tau > results["near"].e_tau
