@@ -167,7 +167,12 @@ def refine_design(grammar: Grammar, task: Task, design: Design, weight: float,
     """The design with its base position and continuous lengths refined for the task's targets
     (:mod:`configurator.kinematics._refine`, ``weight`` [m^2] its torque pull, ``options`` its
     settings); the design itself when it does not derive, overlaps, has orientation targets,
-    or refined it would overlap."""
+    or refined it would overlap.
+
+    The refinement starts from the proposed base and from the base box's centre and keeps the
+    better: the base position has local optima (measured at 300 trials, seeds 0-2, hypervolume
+    ratio medians: lighting 0.84 from one start, 0.89 from both; Target-1 0.58 -> 0.83; monitor
+    0.92 -> 0.94; about 20 % more time a trial)."""
     from ..kinematics._refine import RefineOptions, refine_continuous
 
     try:
@@ -188,13 +193,17 @@ def refine_design(grammar: Grammar, task: Task, design: Design, weight: float,
     base, lengths = refine_continuous(chain, chain_at, design.base_xyz, design.derivation.lengths, ranges,
                                       np.array(task.base_ranges, dtype=float),
                                       np.array([t.position for t in task.targets], dtype=float), weight,
-                                      options or RefineOptions())
+                                      options or RefineOptions(), (_box_centre(task),))
     refined = Design(replace(design.derivation, lengths=lengths), base)
     try:
         refined_assembly = build(grammar, refined)
     except GrammarError:
         return design
     return design if _overlaps_at_zero(refined_assembly, refined_assembly.chain(), task) else refined
+
+
+def _box_centre(task: Task) -> tuple[float, float, float]:
+    return tuple(0.5 * (low + high) for low, high in task.base_ranges)  # type: ignore[return-value]
 
 
 def _overlaps_at_zero(assembly: Assembly, chain: SerialChain, task: Task) -> bool:

@@ -182,8 +182,9 @@ def residual_function(dof: int, targets: int) -> Callable[..., tuple[np.ndarray,
 
 def refine(model: LengthModel, chain: SerialChain, targets: np.ndarray, q_starts: list[np.ndarray],
            base_box: np.ndarray, u0: np.ndarray, weight: float,
-           options: RefineOptions = RefineOptions()) -> Refined | None:
-    """Refine from each posture set in ``q_starts`` ((T, N) [rad]); the best result, or None.
+           options: RefineOptions = RefineOptions(), base_starts: tuple = ()) -> Refined | None:
+    """Refine from each posture set in ``q_starts`` ((T, N) [rad]) at the model's base, and from
+    each base of ``base_starts`` ([m]) with the first posture set; the best result, or None.
 
     Args:
         model: the chain's dependence on base and lengths; chain: the proposed chain (limits,
@@ -198,8 +199,9 @@ def refine(model: LengthModel, chain: SerialChain, targets: np.ndarray, q_starts
     base0 = model.base0
     best: Refined | None = None
     position_rows = np.tile(np.r_[np.ones(3, dtype=bool), np.zeros(n, dtype=bool)], T)
-    for q0 in q_starts:
-        x = np.clip(np.concatenate([base0, u0, np.ravel(q0)]), lo, hi)
+    starts = [(base0, q0) for q0 in q_starts] + [(np.asarray(b, dtype=float), q_starts[0]) for b in base_starts]
+    for b, q0 in starts:
+        x = np.clip(np.concatenate([b, u0, np.ravel(q0)]), lo, hi)
         x, cost = _lm(lambda z: f(z, model.P0, model.C, base0, targets.T, w), x, lo, hi, options, position_rows)
         if best is None or cost < best.cost:
             best = Refined(tuple(map(float, x[:3])), tuple(map(float, x[3 : 3 + n])), x[3 + n :].reshape(T, n), cost)
@@ -263,13 +265,15 @@ def _lm(f: Callable, x: np.ndarray, lo: np.ndarray, hi: np.ndarray, options: Ref
 def refine_continuous(chain: SerialChain, chain_at: Callable[[tuple, tuple], SerialChain],
                       base_xyz: tuple[float, float, float], lengths: tuple[float | None, ...],
                       ranges: list[tuple[float, float] | None], base_box: np.ndarray, targets: np.ndarray,
-                      weight: float, options: RefineOptions = RefineOptions()) -> tuple[tuple, tuple]:
+                      weight: float, options: RefineOptions = RefineOptions(),
+                      base_starts: tuple = ()) -> tuple[tuple, tuple]:
     """Refined (base_xyz [m], lengths [m]) of a proposed design; the proposal where refining fails.
 
     Args:
         chain: the proposed design's chain (payload on). chain_at(lengths, base): the chain of the
             same topology at other lengths [m]. ranges: per joint (min, max) [m] of a continuous
             length, else None. base_box: (3, 2) [m]. targets: (T, 3) [m]. weight: [m^2].
+        base_starts: more base positions [m] to start from (the best result wins).
     """
     from ..task._target import Target
     from ._ik import solve_ik, start_postures
@@ -294,7 +298,8 @@ def refine_continuous(chain: SerialChain, chain_at: Callable[[tuple, tuple], Ser
         # The other elbow: the posture mirrored through the zero posture, clamped into the limits.
         starts.append(np.clip(-ik.q, chain.lower, chain.upper))
     starts += [np.tile(s, (len(targets), 1)) for s in start_postures(chain, max(0, options.starts - 2) + 1)[1:]]
-    result = refine(model, chain, targets, starts[: max(1, options.starts)], base_box, u0, weight, options)
+    result = refine(model, chain, targets, starts[: max(1, options.starts)], base_box, u0, weight, options,
+                    base_starts)
     if result is None or not np.all(np.isfinite(result.q)):
         return tuple(base_xyz), tuple(lengths)
     u = np.asarray(result.lengths)

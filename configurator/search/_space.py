@@ -101,10 +101,10 @@ class DesignSpace:
 
 
 def base_start(task: Task) -> tuple[float, float, float]:
-    """Where the refinement starts the base [m]: the point of the base box nearest the targets'
-    centroid. The base position has local optima (the arm's branches): on lighting, refining
-    the same topology from the box centre ends at E_x 0.028 m, 8.4 N m, from here at E_x 0,
-    6.8 N m. Near the targets the arm reaches them with the shortest lever arms."""
+    """The proposed base [m] when the search leaves it to the refinement: the point of the base
+    box nearest the targets' centroid (the refinement also starts from the box centre). The base
+    position has local optima (the arm's branches): on lighting, refining one topology from the
+    box centre ends at E_x 0.028 m, 8.4 N m, from here at E_x 0, 6.8 N m."""
     centroid = [sum(t.position[k] for t in task.targets) / max(1, len(task.targets)) for k in range(3)]
     return tuple(min(max(c, low), high) for c, (low, high) in zip(centroid, task.base_ranges))  # type: ignore[return-value]
 
