@@ -27,6 +27,7 @@ budget (issue 12, point 4).
 
     python benchmarks/front.py [--quick] [--seconds 60] [--trials 300] [--out runs/front]
     python benchmarks/front.py --reference [--tasks lighting,monitor]   # the longer runs
+    python benchmarks/front.py --reuse --rerun tpe   # the default's runs again, the others read back
 """
 
 from __future__ import annotations
@@ -112,6 +113,19 @@ def search(name: str, sampler: str, seed: int, out: Path, seconds: float | None,
     return {"points": points(run), "seconds": time.monotonic() - started, "trials": len(run.trials())}
 
 
+def read_back(name: str, out: Path) -> dict | None:
+    """A run this script made before in ``out`` (``--reuse``), or None when there is none."""
+    if not (out / "study.journal").exists():
+        return None
+    task = cf.load_task(ROOT / "examples" / f"{name}.toml")
+    if TASKS[name]:
+        task = task.with_overrides(joints=(TASKS[name],))
+    run = cf.open_run(out, task=task)
+    trials = run.study.trials
+    seconds = (trials[-1].datetime_complete - trials[0].datetime_start).total_seconds() if trials else 0.0
+    return {"points": points(run), "seconds": seconds, "trials": len(run.trials())}
+
+
 def ratio(pts: list[tuple[int, float, float]], ref: tuple[float, float], best: float) -> float:
     scaled = [(x / ref[0], t / ref[1]) for _, x, t in pts]
     return cf.hypervolume(scaled, (1.0, 1.0)) / best if scaled and best > 0 else 0.0
@@ -140,6 +154,9 @@ def main() -> None:
     parser.add_argument("--tasks", default=None, help="comma-separated task names (default all, quick two)")
     parser.add_argument("--samplers", default=",".join(SAMPLERS), help="comma-separated, of " + ", ".join(SAMPLERS))
     parser.add_argument("--no-scara", action="store_true", help="skip the SCARA check of the full run")
+    parser.add_argument("--reuse", action="store_true",
+                        help="read back the runs already in --out instead of making them again (not those of --rerun)")
+    parser.add_argument("--rerun", default="", help="with --reuse: comma-separated samplers whose runs are made again")
     parser.add_argument("--reference", action="store_true", help="make the longer runs' reference fronts")
     args = parser.parse_args()
     samplers = tuple(args.samplers.split(","))
@@ -155,9 +172,15 @@ def main() -> None:
         for seed in SEEDS:
             for sampler in samplers:
                 key = (name, seed, sampler)
-                r = results[key] = search(name, sampler, seed, out / "_".join(map(str, key)), seconds, 100_000)
+                folder = out / "_".join(map(str, key))
+                r = read_back(name, folder) if args.reuse and sampler not in args.rerun.split(",") else None
+                again = "" if r is None else "  (read back)"
+                if r is None:
+                    r = search(name, sampler, seed, folder, seconds, 100_000)
+                results[key] = r
                 short = "" if r["trials"] >= trials else f"  (fewer than {trials}: its equal-trials front is all of it)"
-                print(f"  {name} seed {seed} {sampler:<9} {r['trials']:5d} trials {r['seconds']:6.1f} s{short}", flush=True)
+                print(f"  {name} seed {seed} {sampler:<9} {r['trials']:5d} trials {r['seconds']:6.1f} s{short}{again}",
+                      flush=True)
     print()
     print(f"hypervolume / reference front's, at {seconds:g} s per run (time) and at its first {trials} trials (trials)")
     print(f"{'task':<17}{'mode':<8}" + "".join(f"{LABELS[s]:>11}" for s in samplers) + "   reference point")
