@@ -52,7 +52,11 @@ QUICK_TASKS = ("lighting", "general_target3")
 SAMPLERS = ("tpe", "tpe-plain", "nsga2", "random")
 LABELS = {"tpe": "default", "tpe-plain": "tpe-plain", "nsga2": "nsga2", "random": "random"}
 #: Per task, the reference point (E_x [m], E_tau [N m]): 1.1 x the nadir of the reference front.
-REFERENCE: dict[str, tuple[float, float]] = {}
+#: From the full run of 16 Dec 2026 (its reference front: the runs plus benchmarks/front_reference).
+REFERENCE: dict[str, tuple[float, float]] = {
+    "lighting": (1.238, 6.65), "monitor": (0.9086, 17.64), "general_target1": (0.4122, 30.26),
+    "general_target3": (0.005, 0.001),
+}
 SEEDS = (0, 1, 2)
 SCARA_TOL = (1e-3, 1e-3)  # every target within 1 mm [m]; E_tau at most 1e-3 [N m]
 FLOOR = (1e-3, 1e-3)  # least reference point: [m] per target, [N m]
@@ -198,13 +202,15 @@ def main() -> None:
             row = {s: [ratio([p for p in results[name, seed, s]["points"] if last is None or p[0] < last], ref, best)
                        for seed in SEEDS] for s in samplers}
             if mode == "time":
+                at_time = row
                 for s in samplers:
                     medians[s] += row[s]
                 if "tpe" in row and _behind(row):
                     behind.append(name)
             print(f"{name:<17}{mode:<8}" + "".join(f"{statistics.median(row[s]):>11.3f}" for s in samplers)
                   + f"   ({ref[0]:.4g} m, {ref[1]:.4g} N m)")
-        print(f"{'':<17}{'seeds':<8}" + "".join(f"{' '.join(f'{v:.2f}' for v in row[s]):>15}" for s in samplers))
+        print(f"{'':<17}{'seeds':<8}" + "  ".join(" ".join(f"{v:.2f}" for v in at_time[s]) for s in samplers)
+              + "   (time, per seed)")
     if made:
         print("reference points of this run (for REFERENCE): "
               + ", ".join(f'"{k}": ({x:.4g}, {t:.4g})' for k, (x, t) in made.items()))
