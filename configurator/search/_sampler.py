@@ -40,8 +40,9 @@ ABOVE_CAP = 256
 #: Random trials before TPE starts, and the share of random trials after it [-]. The grammar
 #: has many topologies and the refinement makes each one's trade-off cheap to trace, so TPE's
 #: good density narrows early onto one family: on Target-1 with 3 joints, 1 of 4 seeds never
-#: found the yaw-pitch-pitch family without random trials, 0 of 4 with 20 % of them
-#: (hypervolume ratios at 40 s, mean 0.75 -> 0.87; lighting 0.87 -> 0.90, monitor 0.93 -> 0.92).
+#: found the yaw-pitch-pitch family without random trials (hypervolume ratio 0.09); with 20 % of
+#: them the worst of the 4 was 0.56 (ratios at 40 s, mean 0.75 -> 0.87; lighting 0.87 -> 0.90,
+#: monitor 0.93 -> 0.92).
 STARTUP_TRIALS = 10
 EXPLORE = 0.2
 

@@ -71,8 +71,10 @@ class DesignSpace:
         base = self._bases[0] if len(self._bases) == 1 else trial.suggest_categorical("base", self._bases)
         xyz = []
         for axis, (low, high), start in zip("xyz", self.task.base_ranges, self._base_start):
-            if low == high or not self.propose_continuous:
-                xyz.append(start if not self.propose_continuous else 0.5 * (low + high))
+            if not self.propose_continuous:
+                xyz.append(start)
+            elif low == high:
+                xyz.append(low)
             else:
                 xyz.append(trial.suggest_float(f"base_{axis}", low, high))
         module = self._first_module[base]
