@@ -42,3 +42,21 @@ def two_joint_task(name: str, trials: int, targets: tuple[tuple[float, float, fl
     for p in targets:
         lines += ["[[targets]]", f"position = [{p[0]}, {p[1]}, {p[2]}]"]
     return "\n".join(lines) + "\n"
+
+
+def assert_bad_task_refused(tmp_path, capsys, good: str, case: tuple) -> None:
+    """The task file ``good`` with one text replaced, ``case = ((old, new), where, rule)``, is
+    refused by ``configurator solve``: exit 2, one stderr line naming the file, the key
+    (``where``) and what is allowed (``rule``), and no run folder written."""
+    from configurator.cli._cli import main
+
+    (old, new), where, rule = case
+    assert old in good
+    path = tmp_path / "t.toml"
+    path.write_text(good.replace(old, new, 1))
+    out = tmp_path / "run"
+    assert main(["solve", str(path), "--out", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("configurator: ") and str(path) in err
+    assert where in err and rule in err, err
+    assert not out.exists()

@@ -7,9 +7,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from configurator.cli._cli import main
 from configurator.task._task import load_task
 from grammar import AT_BASE
+from testkit import assert_bad_task_refused
 
 GOOD = """
 name = "t"
@@ -64,13 +64,4 @@ BAD = {
 
 @pytest.mark.parametrize("case", BAD, ids=list(BAD))
 def test_bad_environment_is_one_line_exit_2_and_writes_nothing(tmp_path: Path, capsys: pytest.CaptureFixture, case: str) -> None:
-    (old, new), where, rule = BAD[case]
-    assert old in GOOD
-    path = tmp_path / "t.toml"
-    path.write_text(GOOD.replace(old, new, 1))
-    out = tmp_path / "run"
-    assert main(["solve", str(path), "--out", str(out), "--quiet"]) == 2
-    err = capsys.readouterr().err
-    assert err.count("\n") == 1 and err.startswith("configurator: ") and str(path) in err
-    assert where in err and rule in err, err
-    assert not out.exists()
+    assert_bad_task_refused(tmp_path, capsys, GOOD, BAD[case])

@@ -11,6 +11,7 @@ import pytest
 
 from configurator.cli._cli import main
 from configurator.task._task import load_task
+from testkit import assert_bad_task_refused
 
 ROOT = Path(__file__).resolve().parents[2]
 EXAMPLES = sorted((ROOT / "examples").glob("*.toml"))
@@ -71,16 +72,7 @@ BAD = {
 
 @pytest.mark.parametrize("case", BAD, ids=list(BAD))
 def test_bad_task_is_one_line_exit_2_and_writes_nothing(tmp_path: Path, capsys: pytest.CaptureFixture, case: str) -> None:
-    (old, new), where, rule = BAD[case]
-    assert old in GOOD
-    path = tmp_path / "t.toml"
-    path.write_text(GOOD.replace(old, new, 1))
-    out = tmp_path / "run"
-    assert main(["solve", str(path), "--out", str(out), "--quiet"]) == 2
-    err = capsys.readouterr().err
-    assert err.count("\n") == 1 and err.startswith("configurator: ") and str(path) in err
-    assert where in err and rule in err, err
-    assert not out.exists()
+    assert_bad_task_refused(tmp_path, capsys, GOOD, BAD[case])
 
 
 @pytest.mark.parametrize(
