@@ -26,7 +26,8 @@ from ..task._task import Task
 #: Bump when the search space's parameter names or distributions change (search/_space.py).
 #: 2: choices named by the module they follow, "torque_weight", no base/length parameters for "tpe".
 #: 3: "tpe" starts the base at the box point nearest the targets (search/_space.py base_start).
-SPACE_VERSION = 3
+#: 4: the torque weight's range goes up to 1e3 m^2 (was 1).
+SPACE_VERSION = 4
 #: Bump when a candidate's evaluation changes its numbers (evaluation/, kinematics/).
 #: 2: "tpe" refines base and lengths before the evaluation (kinematics/_refine.py).
 #: 3: the IK solves a target again from more starts when all its accurate postures collide; the

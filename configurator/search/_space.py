@@ -31,7 +31,11 @@ from ..evaluation._design import Design
 from ..task._task import Task
 
 #: Range of the refinement's torque weight [m^2] (m^2 of squared error per (torque scale)^2).
-TORQUE_WEIGHT = (1e-6, 1.0)
+#: The top end is where a design's trade-off reaches its low-torque end: on Target-1 a yaw-pitch
+#: arm refined at 1 still reaches all four targets (12.5 N m), at 1e2-1e3 it drops the high one
+#: by 0.2 m for 0.3-0.5 N m. Capped at 1, the default search's fronts had hypervolume ratios
+#: 0.83-0.86 there (60 s, seeds 0-2); with 1e3, 0.94-0.97 (lighting 0.88-0.94 -> 0.88-0.95).
+TORQUE_WEIGHT = (1e-6, 1e3)
 
 
 class DesignSpace:

@@ -124,3 +124,21 @@ def test_the_refinement_starts_the_base_at_the_box_point_nearest_the_targets() -
         assert results[name].feasible
     assert results["near"].e_x < 1e-3 and results["near"].e_tau < 7.0
     assert results["centre"].e_x > 0.01 and results["centre"].e_tau > results["near"].e_tau
+
+
+def test_the_search_s_torque_weights_reach_the_low_torque_end_of_a_trade_off() -> None:
+    # Target-1, 3 joints: yaw, then a pitch arm that lifts the tip to the high target. Refined at
+    # weight 1 m^2 it still reaches all four (E_x 0.06 m, E_tau 12.5 N m); the search's
+    # least-torque designs of it drop the high target (about 0.2 m) for a fraction of the torque,
+    # which only a weight of order 1e2-1e3 asks for. The top of the search's range must get there:
+    # the default search found 1.5 N m at E_x 0.29 m with the range capped at 1.
+    from configurator.search._space import TORQUE_WEIGHT, base_start
+
+    task = cf.load_task(ROOT / "examples" / "general_target1.toml").with_overrides(joints=(3,))
+    g = Grammar(load_catalog(task.catalog_path))
+    links = ("link_pz/origin/axis_z180", "link_py/origin/axis_x270", "link_nx@origin")
+    proposal = cf.Design(Derivation("axis_z90", links, (0.35, 0.35, 0.35)), base_start(task))
+    result = cf.evaluate_design(g, task, refine_design(g, task, proposal, TORQUE_WEIGHT[1]))
+    assert result.feasible
+    assert result.e_x < 0.25 and result.e_tau < 1.0, (result.e_x, result.e_tau)
+    assert sum(t.error < 0.01 for t in result.targets) == 3
