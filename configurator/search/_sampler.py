@@ -10,7 +10,8 @@ argmax of the acquisition over ``n_ei_candidates`` samples, so consecutive candi
 until the study has grown by ``refit_fraction`` since the fit; ``BATCH`` draws at a time share one
 vectorised acquisition call. A fit costs O(n), it happens
 every ``refit_fraction * n`` trials: the cost per trial stays flat as the study grows. The
-group decomposition of the search space is updated with new trials only, not rebuilt.
+group decomposition of the search space is updated with new trials only, not rebuilt. A trial
+whose design the study had evaluated counts among the bad trials only.
 
 It uses TPESampler's internals (``_split_trials``, ``_build_parzen_estimator``) of Optuna 5.x;
 ``benchmarks/search.py`` compares it with the plain sampler (``tpe-plain``) in the same run.
@@ -29,6 +30,8 @@ from optuna.distributions import BaseDistribution
 from optuna.samplers._tpe import sampler as _tpe
 from optuna.search_space.group_decomposed import _SearchSpaceGroup
 from optuna.trial import FrozenTrial, TrialState
+
+from ._search import ATTR_DUPLICATE
 
 #: Refit a group's estimators once the study has this many more trials than at the fit [-].
 REFIT_FRACTION = 0.1
@@ -106,7 +109,17 @@ class RefitTPE(optuna.samplers.TPESampler):
         fit = self._fits.get(key)
         if fit is None or n >= fit[0] + max(1, math.ceil(self._refit_fraction * fit[0])):
             gamma = self._gamma or (_tpe.default_gamma if len(study.directions) <= 1 else _tpe.default_gamma_multiobjective)
-            below, above = _tpe._split_trials(study, list(trials), gamma(n))
+            # A trial whose design the study had evaluated (``ATTR_DUPLICATE``) counts once among
+            # the good and every time among the bad. On lighting 45 % of the trials refine to a
+            # design already seen (another torque weight, the same base): counted as new, those
+            # copies fill the good density and narrow TPE onto a few designs; left out altogether,
+            # TPE stops learning once it only proposes known designs (a grammar of 16 designs: 12
+            # found in 80 trials). As bad, a proposal that gave nothing new steers TPE away.
+            # Hypervolume ratios at 60 s, seeds 0-2, medians: lighting 0.905 -> 0.924, Target-1
+            # 0.965 -> 0.973; left out altogether 0.942 and 0.967.
+            unique = [t for t in trials if not t.user_attrs.get(ATTR_DUPLICATE)]
+            below, above = _tpe._split_trials(study, unique, gamma(len(unique)))
+            above += [t for t in trials if t.user_attrs.get(ATTR_DUPLICATE)]
             if len(above) > ABOVE_CAP:
                 keep = np.sort(np.random.default_rng(n).choice(len(above), ABOVE_CAP, replace=False))
                 above = [above[i] for i in keep]
@@ -128,4 +141,3 @@ class RefitTPE(optuna.samplers.TPESampler):
         best = np.argmax(acquisition, axis=1) + m * np.arange(count)
         # Popped from the end: reverse so the first draw is served first.
         return [{name: values[i].item() for name, values in samples.items()} for i in best[::-1]]
-

@@ -23,6 +23,9 @@ from ..task._task import Task
 #: User attributes each trial carries (read back by results and recording).
 #: ``design`` is the design as evaluated (refined); ``proposal`` the key of what the sampler proposed.
 ATTR_DESIGN, ATTR_RESULT, ATTR_EVAL_SECONDS, ATTR_PROPOSAL = "design", "result", "eval_seconds", "proposal"
+#: Set on a trial whose design was evaluated before in this study (its result is that one's):
+#: the project's sampler leaves such trials out of its fits (search/_sampler.py).
+ATTR_DUPLICATE = "duplicate"
 ATTR_TARGET = "target_"  #: prefix of the per-target attributes: target_1, target_2, ...
 
 #: "tpe" the project's search (TPE over the grammar with fits reused, CasADi refining base and
@@ -72,20 +75,26 @@ class Objective:
         self.space = DesignSpace(grammar, task, refine=refine, propose_continuous=not refine)
         # Proposal key -> (the design as evaluated, i.e. refined, and its result).
         self.cache: dict[str, tuple[Design, CandidateResult]] = dict(known or {})
+        # Evaluated design's key -> the same: refinements from different proposals (another
+        # torque weight) often end at one design (on lighting, 1307 designs in 2400 trials).
+        self.evaluated = {design.key(): (design, result) for design, result in self.cache.values()}
 
     def __call__(self, trial: optuna.Trial) -> tuple[float, float]:
         design, weight = self.space.suggest(trial)
         started = time.perf_counter()
         key = design.key() if weight is None else f"{design.key()}|{weight:.3g}"
         hit = self.cache.get(key)
+        if hit is None and weight is not None:
+            design = refine_design(self.grammar, self.task, design, weight)
+            hit = self.evaluated.get(design.key())
+            if hit is not None:
+                self.cache[key] = hit
         if hit is None:
-            if weight is not None:
-                design = refine_design(self.grammar, self.task, design, weight)
             result = evaluate_design(self.grammar, self.task, design)
-            self.cache[key] = (design, result)
+            self.cache[key] = self.evaluated[design.key()] = (design, result)
         else:
             design, result = hit
-            trial.set_user_attr("duplicate", True)
+            trial.set_user_attr(ATTR_DUPLICATE, True)
         trial.set_user_attr(ATTR_DESIGN, design.to_json())
         trial.set_user_attr(ATTR_PROPOSAL, key)
         for name, value in result_attrs(result).items():

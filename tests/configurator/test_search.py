@@ -316,3 +316,42 @@ def _numbered(number: int) -> optuna.trial.FrozenTrial:
     trial = optuna.trial.create_trial(value=0.0)
     trial.number = number
     return trial
+
+
+def test_a_refinement_ending_at_a_design_already_evaluated_reuses_it_and_counts_as_bad(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    # Lighting has no continuous lengths: proposals that differ in the torque weight alone often
+    # refine to one base position. Such a trial reports that design and its numbers, and the
+    # sampler's fits count it among the bad trials only, so copies do not narrow TPE onto one design.
+    import configurator as cf
+    from configurator.search._sampler import RefitTPE
+
+    good: set[int] = set()
+    bad: set[int] = set()
+    build = RefitTPE._build_parzen_estimator
+
+    def recording_build(self, study, search_space, trials, handle_below):  # type: ignore[no-untyped-def]
+        (good if handle_below else bad).update(t.number for t in trials)
+        return build(self, study, search_space, trials, handle_below)
+
+    monkeypatch.setattr(RefitTPE, "_build_parzen_estimator", recording_build)
+    task = cf.load_task(Path(__file__).resolve().parents[2] / "examples" / "lighting.toml")
+    run = cf.solve(task, trials=80, out=tmp_path / "run", write=False)
+    trials = run.study.get_trials(deepcopy=False)
+    first: dict[str, int] = {}
+    copies = set()
+    for t in trials:
+        if "design" not in t.user_attrs:
+            continue
+        key = json.dumps(t.user_attrs["design"], sort_keys=True)
+        if t.user_attrs.get("duplicate"):
+            assert key in first, t.number
+            earlier = trials[first[key]]
+            assert t.values == earlier.values and t.user_attrs["result"] == earlier.user_attrs["result"]
+            copies.add(t.number)
+        else:
+            assert key not in first, (t.number, first.get(key))
+            first[key] = t.number
+    assert copies, "no refinement ended at an earlier design in 80 trials"
+    assert good and not copies & good
+    assert copies & bad
