@@ -605,7 +605,10 @@ def main(argv: list[str] | None = None) -> int:
             design = Design.from_json(data)
             result = evaluate_design(grammar, task, design)
             print(f"  {key}: {what}")
-            print(f"    {describe(grammar, TrialRecord(-1, 'COMPLETE', design, result, {})).line()}")
+            line = describe(grammar, TrialRecord(-1, 'COMPLETE', design, result, {})).line()
+            if not result.feasible:  # its numbers are those of postures that pass through a part
+                line += f"; INFEASIBLE: parts overlap by {result.violation:.3f} m at a target posture"
+            print(f"    {line}")
     table = findings(outcomes)
     print()
     print(f"{'experiment':<17} {'holds':<6} finding")
