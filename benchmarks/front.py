@@ -3,10 +3,10 @@
 Tasks: lighting, monitor, general_target1 with 3 joints, general_target3 with 4 joints; seeds
 0, 1, 2; searches: the default (``tpe``: TPE over the grammar, CasADi refining base and lengths),
 ``tpe-plain`` (the search before issue 12), NSGA-II and random. Each run gets the same wall-clock
-budget (``--seconds``, 60 s: about the examples' 1000 trials of the default search; the search
-alone, stopped through the public API's ``stop``). Equal trials are the first ``--trials`` trials
-of each run: the samplers never see the budget, so a run's first N trials are exactly what an
-N-trial run with the same seed does (every run here gets past 300 trials in 60 s; a run that
+budget (``--seconds``, 60 s: 1700-2900 trials of the default search here, 1000-1400 of
+``tpe-plain``; the search alone, stopped through the public API's ``stop``). Equal trials are the
+first ``--trials`` trials of each run: the samplers never see the budget, so a run's first N
+trials are exactly what an N-trial run with the same seed does (every run here gets past 300 trials in 60 s; a run that
 does not is flagged).
 
 A front's quality is its hypervolume divided by that of the reference front: the non-dominated
