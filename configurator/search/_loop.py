@@ -5,8 +5,11 @@ attribute, constraint and state change: about twenty writes a trial, 15 ms of a 
 with NSGA-II on lighting. Here the sampler works on an in-memory mirror of the study and each
 finished trial goes to the real storage as one ``create_new_trial(template)``: one write a trial.
 
-Other processes on the same study (workers, another machine on a database) are seen: before each
-trial the mirror imports the trials the storage has that this process did not write.
+Other processes on the same study (workers, another machine on a database) are seen: the mirror
+imports the trials the storage has that this process did not write, before a trial once at least
+1 / ``IMPORT_SHARE`` of the study's trials have run here since the last import (every trial up to
+100 trials). Reading the storage is O(n): done every trial it grew from 0.16 ms (trials 100-200)
+to 0.95 ms (900-1000) on lighting, a third of the growth of the time outside evaluation.
 """
 
 from __future__ import annotations
@@ -19,6 +22,8 @@ from optuna.trial import FrozenTrial, TrialState
 
 Callback = Callable[[optuna.Study, FrozenTrial], None]
 FINISHED = (TrialState.COMPLETE, TrialState.FAIL, TrialState.PRUNED)
+#: The storage is read again once this process has run 1 / IMPORT_SHARE of the known trials [-].
+IMPORT_SHARE = 100
 
 
 class MirroredLoop:
@@ -29,9 +34,14 @@ class MirroredLoop:
         self.mirror = optuna.create_study(directions=study.directions, sampler=study.sampler,
                                           storage=optuna.storages.InMemoryStorage())
         self._known: set[int] = set()  # trial ids of the real storage already in the mirror
+        self._since_import = 0  # trials run here since the storage was last read
         self.sampler_seconds = self.storage_seconds = 0.0
 
     def _import(self) -> None:
+        if self._since_import and self._since_import < len(self._known) // IMPORT_SHARE:
+            self._since_import += 1
+            return
+        self._since_import = 1
         new = [t for t in self.study.get_trials(deepcopy=False, states=FINISHED) if t._trial_id not in self._known]
         for t in new:
             self._known.add(t._trial_id)
