@@ -182,7 +182,10 @@ def _alive(pid: int) -> bool:
 
 def test_a_dead_worker_makes_the_run_fail_with_its_reason(tmp_path: Path) -> None:
     out = tmp_path / "run"
-    task = _task(tmp_path, trials=400)
+    # 500 trials a process: with duplicates skipping the evaluation, 206 trials had finished when
+    # the spawned worker (which imports the stack first) was killed in one clean-clone CI run,
+    # above the 200 a process of 400 trials; the main one must be far from its share.
+    task = _task(tmp_path, trials=1000)
     proc = _cli("solve", str(task), "--out", str(out), "--quiet", "--no-recording", "--workers", "2")
     try:
         (worker,) = _owners(out, 2) - {proc.pid}
@@ -195,9 +198,9 @@ def test_a_dead_worker_makes_the_run_fail_with_its_reason(tmp_path: Path) -> Non
     last = err.strip().splitlines()[-1]
     assert last.startswith("configurator: the search stopped: a worker process failed: exited with status -9; "
                            "the "), err
-    # The main process stopped soon after (not at the end of its 200 trials) and wrote the outputs.
+    # The main process stopped soon after (not at the end of its 500 trials) and wrote the outputs.
     kept = json.loads((out / "pareto.json").read_text())["trials"]
-    assert f"the {kept} finished trials are kept and written" in last and kept < 200, err
+    assert f"the {kept} finished trials are kept and written" in last and kept < 500, err
 
 
 def test_an_error_that_is_not_a_candidates_stops_the_run(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
