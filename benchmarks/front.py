@@ -6,8 +6,8 @@ Tasks: lighting, monitor, general_target1 with 3 joints, general_target3 with 4 
 budget (``--seconds``, 60 s: 1700-2900 trials of the default search here, 1000-1400 of
 ``tpe-plain``; the search alone, stopped through the public API's ``stop``). Equal trials are the
 first ``--trials`` trials of each run: the samplers never see the budget, so a run's first N
-trials are exactly what an N-trial run with the same seed does (every run here gets past 300 trials in 60 s; a run that
-does not is flagged).
+trials are exactly what an N-trial run with the same seed does (every run here gets past 300
+trials in 60 s; a run that does not is flagged).
 
 A front's quality is its hypervolume divided by that of the reference front: the non-dominated
 union of every feasible design found on that task in this run and in the longer runs of

@@ -7,8 +7,8 @@ finished trial goes to the real storage as one ``create_new_trial(template)``: o
 
 Other processes on the same study (workers, another machine on a database) are seen: the mirror
 imports the trials the storage has that this process did not write, before a trial once at least
-1 / ``IMPORT_SHARE`` of the study's trials have run here since the last import (every trial up to
-100 trials). Reading the storage is O(n): done every trial it grew from 0.16 ms (trials 100-200)
+1 / ``IMPORT_SHARE`` of the study's trials have run here since the last import (every trial while
+the study has fewer than 200). Reading the storage is O(n): done every trial it grew from 0.16 ms (trials 100-200)
 to 0.95 ms (900-1000) on lighting, a third of the growth of the time outside evaluation.
 """
 

@@ -24,7 +24,7 @@ from ..task._task import Task
 #: ``design`` is the design as evaluated (refined); ``proposal`` the key of what the sampler proposed.
 ATTR_DESIGN, ATTR_RESULT, ATTR_EVAL_SECONDS, ATTR_PROPOSAL = "design", "result", "eval_seconds", "proposal"
 #: Set on a trial whose design was evaluated before in this study (its result is that one's):
-#: the project's sampler leaves such trials out of its fits (search/_sampler.py).
+#: the project's sampler counts such trials among the bad ones only (search/_sampler.py).
 ATTR_DUPLICATE = "duplicate"
 ATTR_TARGET = "target_"  #: prefix of the per-target attributes: target_1, target_2, ...
 
