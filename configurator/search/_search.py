@@ -18,6 +18,7 @@ from grammar import Grammar
 from ..evaluation._candidate import CandidateResult, evaluate_design, refine_design
 from ..evaluation._design import Design
 from ._space import DesignSpace
+from ..task._task import SAMPLERS as TASK_SAMPLERS
 from ..task._task import Task
 
 #: User attributes each trial carries (read back by results and recording).
@@ -30,8 +31,18 @@ ATTR_TARGET = "target_"  #: prefix of the per-target attributes: target_1, targe
 
 #: "tpe" the project's search (TPE over the grammar with fits reused, CasADi refining base and
 #: lengths, one storage write a trial); "tpe-plain" the search before issue 12 (multivariate
-#: grouped TPESampler through study.optimize, no refinement); "tpe-default" TPESampler(); baselines.
-SAMPLERS = ("tpe", "tpe-plain", "tpe-default", "random", "nsga2")
+#: grouped TPESampler through study.optimize, no refinement); "random-refine" and "nsga2-refine"
+#: Optuna's random and NSGA-II proposing what "tpe" proposes, given the same refinement;
+#: "tpe-default" TPESampler(); baselines. The task's samplers (task._task.SAMPLERS) and "tpe-default".
+SAMPLERS = TASK_SAMPLERS + ("tpe-default",)
+#: Samplers that propose the discrete choices and the torque weight only: the CasADi refinement
+#: places the base position and link lengths (search/_space.py). The one place that decides it.
+REFINED = frozenset({"tpe", "random-refine", "nsga2-refine"})
+
+
+def refines(kind: str) -> bool:
+    """Whether the search ``kind`` refines its proposals (:data:`REFINED`)."""
+    return kind in REFINED
 
 
 class CandidateFailed(Exception):
@@ -42,7 +53,10 @@ class CandidateFailed(Exception):
 
 
 def make_sampler(kind: str, seed: int) -> optuna.samplers.BaseSampler:
-    """The project's TPE (multivariate, grouped for the conditional joint counts) or a baseline."""
+    """The project's TPE (multivariate, grouped for the conditional joint counts) or a baseline.
+
+    The "-refine" baselines are the plain Optuna samplers: what they propose differs (no base or
+    length parameters, a torque weight) through the space :class:`Objective` builds."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
         if kind == "tpe":
@@ -53,9 +67,9 @@ def make_sampler(kind: str, seed: int) -> optuna.samplers.BaseSampler:
             return optuna.samplers.TPESampler(seed=seed, multivariate=True, group=True)
         if kind == "tpe-default":
             return optuna.samplers.TPESampler(seed=seed)
-        if kind == "random":
+        if kind in ("random", "random-refine"):
             return optuna.samplers.RandomSampler(seed=seed)
-        if kind == "nsga2":
+        if kind in ("nsga2", "nsga2-refine"):
             return optuna.samplers.NSGAIISampler(seed=seed)
     raise ValueError(f"sampler must be one of {', '.join(SAMPLERS)}; got {kind!r}")
 
@@ -63,7 +77,7 @@ def make_sampler(kind: str, seed: int) -> optuna.samplers.BaseSampler:
 class Objective:
     """Optuna objective for one task; keeps a cache of designs already evaluated.
 
-    With ``sampler`` "tpe" every proposal is refined (kinematics._refine) before it is evaluated;
+    With a ``sampler`` of :data:`REFINED` every proposal is refined (kinematics._refine) before it is evaluated;
     the refined design is what the trial records and what the sampler is told the objectives of.
     """
 
@@ -71,7 +85,7 @@ class Objective:
                  sampler: str = "tpe") -> None:
         self.task = task
         self.grammar = grammar
-        refine = sampler == "tpe"
+        refine = refines(sampler)
         self.space = DesignSpace(grammar, task, refine=refine, propose_continuous=not refine)
         # Proposal key -> (the design as evaluated, i.e. refined, and its result).
         self.cache: dict[str, tuple[Design, CandidateResult]] = dict(known or {})

@@ -20,8 +20,9 @@ from ._target import Target
 
 
 #: Samplers a task may choose: the project's TPE, the plain multivariate TPE before it (issue 12),
-#: Optuna's NSGA-II and random search.
-SAMPLERS = ("tpe", "tpe-plain", "nsga2", "random")
+#: Optuna's NSGA-II and random search, and those two given the default's refinement
+#: (which samplers refine: search._search.REFINED).
+SAMPLERS = ("tpe", "tpe-plain", "nsga2", "random", "nsga2-refine", "random-refine")
 #: Largest trial budget of one run: TPE's cost per trial grows with the trials (177 ms at 1000
 #: here), and every trial is a few kB of study.
 MAX_TRIALS = 100_000
@@ -45,7 +46,7 @@ class Task:
         trials: trial budget of one run; seed: the run's random seed.
         payload: mass at the end effector [kg].
         within_rating: whether exceeding a module's rated torque makes a design infeasible.
-        sampler: "tpe" (the paper's method, default), "nsga2" or "random".
+        sampler: one of :data:`SAMPLERS`; "tpe" (the paper's method) by default.
         targets: the end-effector targets.
         document: the task's tables as read or given (before validation turned them into fields).
         environment: the mounting surface and the obstacles around the robot.
