@@ -1,33 +1,45 @@
-"""How close each search gets to the true front, at equal wall time and at equal trials.
+"""How close each search gets to the reference front, at equal trials and at equal CPU time.
 
-Tasks: lighting, monitor, general_target1 with 3 joints, general_target3 with 4 joints; seeds
-0, 1, 2; searches: the default (``tpe``: TPE over the grammar, CasADi refining base and lengths),
-``tpe-plain`` (the search before issue 12), NSGA-II and random. Each run gets the same wall-clock
-budget (``--seconds``, 60 s: 1700-2900 trials of the default search here, 1000-1400 of
-``tpe-plain``; the search alone, stopped through the public API's ``stop``). Equal trials are the
-first ``--trials`` trials of each run: the samplers never see the budget, so a run's first N
-trials are exactly what an N-trial run with the same seed does (every run here gets past 300
-trials in 60 s; a run that does not is flagged).
+Tasks: lighting, monitor, general_target1 with 3 joints, general_target3 with 4 joints, shelf
+(lighting under a shelf board: obstacles). Searches: the default (``tpe``: TPE over the grammar,
+CasADi refining base and lengths), the baselines given the same refinement (``nsga2-refine``,
+``random-refine``: Optuna's samplers proposing what the default proposes) and the plain ones
+(``tpe-plain``, the search before issue 12, ``nsga2``, ``random``: every parameter sampled, no
+refinement). Seeds 10, 11, 12 (``--seeds``): never used to tune the search (it was tuned on 0-2).
 
-A front's quality is its hypervolume divided by that of the reference front: the non-dominated
-union of every feasible design found on that task in this run and in the longer runs of
-``--reference`` (kept in ``benchmarks/front_reference/<task>.json``). Objectives are divided by the
-task's reference point, fixed per task in ``REFERENCE``: 1.1 x the nadir of the reference front,
-but at least ``FLOOR`` (1 mm per target, 1e-3 N m) so that a front that is a single ideal point
-(Target-3's SCARA at E_x = E_tau = 0) still grades a near miss instead of scoring it 0. A task
-missing from ``REFERENCE`` uses this run's union. The last line:
+Each run goes on until it has ``max(--trials)`` trials and has used ``--cpu`` seconds of process
+CPU time (``time.process_time`` of this process, which runs the search; the first run of a task
+pays no compilation: a warm-up trial compiles first). Equal trials are a run's first N trials
+(the samplers never see the budget, so they are exactly what an N-trial run with that seed does);
+equal CPU are the trials finished within ``--cpu`` s.
 
-    front: default D tpe-plain T nsga2 N random R
+A front's quality is its hypervolume divided by that of the task's reference front, with the
+objectives divided by the reference point: 1.1 x the nadir of the stored front, at least
+``FLOOR`` (1 mm per target, 1e-3 N m), so that a front that is one ideal point (Target-3's SCARA)
+still grades a near miss. The reference fronts (``benchmarks/front_reference/<task>.json``) are
+made from scratch, never merged into old ones, by
 
-with the median ratio at equal wall time over tasks and seeds. ``--quick`` runs two tasks
-(lighting, general_target3), three seeds, 20 s and 100 trials, in about 9 minutes.
-The full run also reports, for Target-3 with 4 joints, the first trial of the default search
-at which every target is within 1 mm with E_tau <= 1e-3 N m, on seeds 0-4 within the example's
-budget (issue 12, point 4).
+    python benchmarks/front.py --build-reference [--tasks lighting] [--reference-trials 3000 --reference-runs 2]
 
-    python benchmarks/front.py [--quick] [--seconds 60] [--trials 300] [--out runs/front]
-    python benchmarks/front.py --reference [--tasks lighting,monitor]   # the longer runs
+the non-dominated union of ``--reference-runs`` runs of ``--reference-trials`` trials of every
+refined search (``tpe``, ``nsga2-refine``, ``random-refine``; seeds 1000, 1001, ...). Each file
+is stamped with the commit (``git rev-parse HEAD``, whether the tree was clean), the last commit
+that touched the evaluation code (``EVALUATION_PATHS`` and the task file), and the results of a
+few designs of the front (``CHECK_DESIGNS``). Loading a reference evaluates those designs again:
+a result off by more than 1e-6 relative, or another evaluation commit, refuses the reference with
+one line saying to rebuild it. The search code is not in the stamp on purpose: the reference
+must stay fixed while the search changes, so that the target does not move with the new search.
+
+    python benchmarks/front.py [--quick] [--trials 300,1000] [--cpu 30] [--seeds 10,11,12] [--out runs/front]
     python benchmarks/front.py --reuse --rerun tpe   # the default's runs again, the others read back
+
+``--quick``: lighting and general_target3, seeds 10-12, 100 trials, 5 CPU s. The last line,
+
+    front: default D nsga2-refine N random-refine R tpe-plain T nsga2 G random A
+
+holds the medians over tasks and seeds at the largest equal-trials budget. The full run also
+reports, for Target-3 with 4 joints, the first trial of the default search at which every target
+is within 1 mm with E_tau <= 1e-3 N m, on seeds 0-4 (the claim of examples/README.md).
 """
 
 from __future__ import annotations
@@ -40,104 +52,184 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 import argparse
 import json
+import math
 import shutil
 import statistics
+import subprocess
 import time
 
 import configurator as cf
 
 ROOT = Path(__file__).resolve().parent.parent
-TASKS = {"lighting": None, "monitor": None, "general_target1": 3, "general_target3": 4}  # name: joints
+TASKS = {"lighting": None, "monitor": None, "general_target1": 3, "general_target3": 4, "shelf": None}  # name: joints
 QUICK_TASKS = ("lighting", "general_target3")
-SAMPLERS = ("tpe", "tpe-plain", "nsga2", "random")
-LABELS = {"tpe": "default", "tpe-plain": "tpe-plain", "nsga2": "nsga2", "random": "random"}
-#: Per task, the reference point (E_x [m], E_tau [N m]): 1.1 x the nadir of the reference front.
-#: From the full run of 16 Dec 2026 (its reference front: the runs plus benchmarks/front_reference).
-REFERENCE: dict[str, tuple[float, float]] = {
-    "lighting": (1.238, 6.65), "monitor": (0.9086, 17.64), "general_target1": (0.4122, 30.26),
-    "general_target3": (0.005, 0.001),
-}
-SEEDS = (0, 1, 2)
+SAMPLERS = ("tpe", "nsga2-refine", "random-refine", "tpe-plain", "nsga2", "random")
+LABELS = {"tpe": "default"}
+SEEDS = (10, 11, 12)
 SCARA_TOL = (1e-3, 1e-3)  # every target within 1 mm [m]; E_tau at most 1e-3 [N m]
 FLOOR = (1e-3, 1e-3)  # least reference point: [m] per target, [N m]
-#: The longer runs of ``--reference``: (sampler, trials, seeds) per task.
-LONG_RUNS = (("tpe", 2000, (10, 11)), ("nsga2", 4000, (10,)), ("random", 4000, (10,)))
 REFERENCE_DIR = ROOT / "benchmarks" / "front_reference"
+#: The reference front's runs: the refined searches, on seeds of their own.
+REFERENCE_SAMPLERS = ("tpe", "nsga2-refine", "random-refine")
+REFERENCE_SEEDS = 1000
+#: What a trial's numbers depend on, besides the task file (git paths from the repository root).
+EVALUATION_PATHS = ("grammar", "catalogs", "configurator/evaluation", "configurator/kinematics", "configurator/task")
+#: Designs of the front whose results the stamp keeps (evenly spread along the front), and how
+#: far their results may move (compiled code differs in the last digits across hosts) [-].
+CHECK_DESIGNS = 5
+CHECK_RTOL = 1e-6
 
 
-def load_reference(name: str) -> list[tuple[int, float, float]]:
-    """The reference front of the longer runs (``--reference``), empty when not made."""
-    path = REFERENCE_DIR / f"{name}.json"
-    if not path.exists():
-        return []
-    return [(-1, x, t) for x, t in json.loads(path.read_text())["front"]]
+class StaleReference(Exception):
+    """A reference front the current code would not make: its one-line message says what to do."""
 
 
-def reference_point(name: str, front: list[tuple[int, float, float]]) -> tuple[float, float]:
-    """1.1 x the nadir of ``front``, at least FLOOR (E_x's floor scaled by the task's targets)."""
-    targets = len(cf.load_task(ROOT / "examples" / f"{name}.toml").targets)
-    return (max(1.1 * max(x for _, x, _ in front), FLOOR[0] * targets),
-            max(1.1 * max(t for _, _, t in front), FLOOR[1]))
-
-
-def _reference_json(name: str, front: list[tuple[float, float]]) -> str:
-    """The file of a reference front: its runs, then one (E_x [m], E_tau [N m]) point a line."""
-    head = json.dumps({"task": name, "joints": TASKS[name], "runs": [[s, n, list(seeds)] for s, n, seeds in LONG_RUNS]})
-    points = ",\n  ".join(json.dumps(list(p)) for p in front)
-    return head[:-1] + ',\n "front": [\n  ' + points + "\n ]}\n"
-
-
-def make_reference(tasks: tuple[str, ...], out: Path) -> None:
-    """Run LONG_RUNS per task; write each reference front and print its reference point."""
-    REFERENCE_DIR.mkdir(exist_ok=True)
-    for name in tasks:
-        union = load_reference(name)
-        for sampler, trials, seeds in LONG_RUNS:
-            for seed in seeds:
-                r = search(name, sampler, seed, out / f"long_{name}_{sampler}_{seed}", None, trials)
-                print(f"  {name} {sampler} seed {seed}: {r['trials']} trials {r['seconds']:.0f} s", flush=True)
-                union += r["points"]
-        front = sorted({union[k][1:] for k in cf.non_dominated([(x, t) for _, x, t in union])})
-        (REFERENCE_DIR / f"{name}.json").write_text(_reference_json(name, front))
-        ref = reference_point(name, [(-1, x, t) for x, t in front])
-        print(f"{name}: {len(front)} points on the reference front, reference point ({ref[0]:.4g}, {ref[1]:.4g})")
-
-
-def points(run: "cf.Run") -> list[tuple[int, float, float]]:
-    return [(r.number, r.result.e_x, r.result.e_tau) for r in run.trials() if r.feasible]
-
-
-def search(name: str, sampler: str, seed: int, out: Path, seconds: float | None, trials: int) -> dict:
+def _task(name: str) -> "cf.Task":
     task = cf.load_task(ROOT / "examples" / f"{name}.toml")
-    joints = [TASKS[name]] if TASKS[name] else None
+    return task.with_overrides(joints=(TASKS[name],)) if TASKS.get(name) else task
+
+
+def _git(*args: str) -> str | None:
+    try:
+        done = subprocess.run(["git", *args], cwd=ROOT, capture_output=True, text=True, check=True)
+    except (OSError, subprocess.CalledProcessError):
+        return None
+    return done.stdout.strip()
+
+
+def evaluation_commit(name: str) -> str | None:
+    """The last commit that changed the evaluation code or the task file (None without git)."""
+    return _git("log", "-1", "--format=%H", "--", *EVALUATION_PATHS, f"examples/{name}.toml")
+
+
+def stamp(name: str) -> dict:
+    """Where a reference comes from: the commit, whether the tree (and the evaluation code) was clean."""
+    dirty = _git("status", "--porcelain")
+    dirty_evaluation = _git("status", "--porcelain", "--", *EVALUATION_PATHS, f"examples/{name}.toml")
+    return {"commit": _git("rev-parse", "HEAD"), "clean": dirty == "" if dirty is not None else None,
+            "evaluation_commit": evaluation_commit(name),
+            "evaluation_clean": dirty_evaluation == "" if dirty_evaluation is not None else None}
+
+
+def check_results(name: str, designs: list[dict]) -> list[list[float]]:
+    """(E_x [m], E_tau [N m], overlap violation [m]) of each design, evaluated by the current code."""
+    from grammar import Grammar, load_catalog
+
+    task = _task(name)
+    grammar = Grammar(load_catalog(task.catalog_path))
+    out = []
+    for data in designs:
+        r = cf.evaluate_design(grammar, task, cf.Design.from_json(data))
+        out.append([r.e_x, r.e_tau, r.violation])
+    return out
+
+
+def reference_point(name: str, front: list[tuple[float, float]]) -> tuple[float, float]:
+    """1.1 x the nadir of ``front`` [(E_x [m], E_tau [N m])], at least FLOOR (E_x's per target)."""
+    targets = len(_task(name).targets)
+    return (max(1.1 * max(x for x, _ in front), FLOOR[0] * targets), max(1.1 * max(t for _, t in front), FLOOR[1]))
+
+
+def write_reference(name: str, points: list[tuple[float, float, dict]], runs: list[dict], folder: Path) -> Path:
+    """Write a task's reference front from scratch: the non-dominated ``points`` (E_x, E_tau,
+    design), stamped (:func:`stamp`) and with the check designs' results."""
+    front = sorted({json.dumps([x, t, d], sort_keys=True) for x, t, d in
+                    (points[i] for i in cf.non_dominated([(x, t) for x, t, _ in points]))})
+    front = [json.loads(p) for p in front]
+    front.sort(key=lambda p: (p[0], p[1]))
+    picks = sorted({round(k * (len(front) - 1) / max(1, CHECK_DESIGNS - 1)) for k in range(CHECK_DESIGNS)})
+    designs = [front[k][2] for k in picks]
+    head = {"task": name, "joints": TASKS[name], **stamp(name), "runs": runs,
+            "check": [{"design": d, "result": r} for d, r in zip(designs, check_results(name, designs))]}
+    lines = [f" {json.dumps(k)}: {json.dumps(v)}" for k, v in head.items()]  # one key a line, one point a line
+    body = "{\n" + ",\n".join(lines) + ',\n "front": [\n  ' + ",\n  ".join(json.dumps(p) for p in front) + "\n ]\n}\n"
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / f"{name}.json"
+    path.write_text(body)
+    return path
+
+
+def load_reference(name: str, folder: Path = REFERENCE_DIR) -> list[tuple[float, float]]:
+    """The stored front's (E_x, E_tau) points once its stamp holds; raises StaleReference if not."""
+    path = folder / f"{name}.json"
+    rebuild = f"rebuild it: python benchmarks/front.py --build-reference --tasks {name}"
+    if not path.exists():
+        raise StaleReference(f"{path}: no reference front for {name}; {rebuild}")
+    data = json.loads(path.read_text())
+    now = evaluation_commit(name)
+    if now is not None and data.get("evaluation_commit") != now:
+        raise StaleReference(f"{path}: made with the evaluation code of {str(data.get('evaluation_commit'))[:10]}, "
+                             f"now {now[:10]}; {rebuild}")
+    stored = [c["result"] for c in data["check"]]
+    again = check_results(name, [c["design"] for c in data["check"]])
+    for old, new in zip(stored, again):
+        if any(not math.isclose(a, b, rel_tol=CHECK_RTOL, abs_tol=1e-12) for a, b in zip(old, new)):
+            raise StaleReference(f"{path}: a check design evaluates to {new[:2]}, stored {old[:2]} "
+                                 f"(beyond {CHECK_RTOL:g} relative); {rebuild}")
+    return [(x, t) for x, t, _ in data["front"]]
+
+
+def build_reference(tasks: tuple[str, ...], trials: int, runs: int, out: Path, folder: Path = REFERENCE_DIR,
+                    say=print) -> None:
+    """The reference fronts of ``tasks`` from scratch (module docstring)."""
+    for name in tasks:
+        points: list[tuple[float, float, dict]] = []
+        made: list[dict] = []
+        for sampler in REFERENCE_SAMPLERS:
+            for seed in range(REFERENCE_SEEDS, REFERENCE_SEEDS + runs):
+                r = search(name, sampler, seed, out / f"reference_{name}_{sampler}_{seed}", trials, None)
+                points += [(x, t, d) for _, x, t, d in r["points"]]
+                made.append({"sampler": sampler, "seed": seed, "trials": r["trials"],
+                             "cpu_s": round(r["cpu"][-1] if r["cpu"] else 0.0, 1)})
+                say(f"  {name} {sampler} seed {seed}: {r['trials']} trials {made[-1]['cpu_s']:.0f} CPU s")
+        path = write_reference(name, points, made, folder)
+        front = load_reference(name, folder)
+        ref = reference_point(name, front)
+        say(f"{path}: {len(front)} points, reference point ({ref[0]:.4g} m, {ref[1]:.4g} N m)")
+
+
+def search(name: str, sampler: str, seed: int, out: Path, trials: int, cpu: float | None) -> dict:
+    """One run: until ``trials`` trials and (when given) ``cpu`` s of process CPU time. Keeps each
+    trial's CPU time since the start in ``out/cpu.json``, for :func:`read_back`."""
+    task = _task(name)
     shutil.rmtree(out, ignore_errors=True)
-    started = time.monotonic()
-    stop = None if seconds is None else (lambda: time.monotonic() - started > seconds)
-    run = cf.solve(task, trials=trials, seed=seed, joints=joints, sampler=sampler, out=out, stop=stop, write=False)
-    return {"points": points(run), "seconds": time.monotonic() - started, "trials": len(run.trials())}
+    cf.solve(task, trials=1, seed=seed, sampler=sampler, out=out / "warm-up", write=False)  # compiles, loads
+    at: dict[int, float] = {}
+    started = time.process_time()
+
+    def on_trial(r: "cf.TrialRecord") -> None:
+        at[r.number] = time.process_time() - started
+
+    def stop() -> bool:
+        return len(at) >= trials and (cpu is None or time.process_time() - started >= cpu)
+
+    run = cf.solve(task, trials=100_000 if cpu else trials, seed=seed, sampler=sampler, out=out / "run",
+                   on_trial=on_trial, stop=stop, write=False)
+    (out / "cpu.json").write_text(json.dumps([at[k] for k in sorted(at)]))
+    return _result(run, [at[k] for k in sorted(at)])
+
+
+def _result(run: "cf.Run", cpu: list[float]) -> dict:
+    points = [(r.number, r.result.e_x, r.result.e_tau, r.design.to_json()) for r in run.trials() if r.feasible]
+    return {"points": points, "cpu": cpu, "trials": len(cpu)}
 
 
 def read_back(name: str, out: Path) -> dict | None:
-    """A run this script made before in ``out`` (``--reuse``), or None when there is none."""
-    if not (out / "study.journal").exists():
+    """A run this script made before in ``out`` (``--reuse``), through the public API's
+    ``open_run`` (which checks that the study was made for this task), or None."""
+    if not (out / "cpu.json").exists():
         return None
-    task = cf.load_task(ROOT / "examples" / f"{name}.toml")
-    if TASKS[name]:
-        task = task.with_overrides(joints=(TASKS[name],))
-    run = cf.open_run(out, task=task)
-    trials = run.study.trials
-    seconds = (trials[-1].datetime_complete - trials[0].datetime_start).total_seconds() if trials else 0.0
-    return {"points": points(run), "seconds": seconds, "trials": len(run.trials())}
+    return _result(cf.open_run(out / "run", task=_task(name)), json.loads((out / "cpu.json").read_text()))
 
 
-def ratio(pts: list[tuple[int, float, float]], ref: tuple[float, float], best: float) -> float:
-    scaled = [(x / ref[0], t / ref[1]) for _, x, t in pts]
+def ratio(points: list[tuple[float, float]], ref: tuple[float, float], best: float) -> float:
+    """Hypervolume of ``points`` (E_x, E_tau) scaled by ``ref``, over ``best``; 0 for none."""
+    scaled = [(x / ref[0], t / ref[1]) for x, t in points]
     return cf.hypervolume(scaled, (1.0, 1.0)) / best if scaled and best > 0 else 0.0
 
 
 def first_scara(seed: int, out: Path) -> int | None:
     """First trial of the default search on Target-3, 4 joints, that meets SCARA_TOL."""
-    task = cf.load_task(ROOT / "examples" / "general_target3.toml")
     found: list[int] = []
 
     def on_trial(r: "cf.TrialRecord") -> None:
@@ -145,92 +237,80 @@ def first_scara(seed: int, out: Path) -> int | None:
             found.append(r.number)
 
     shutil.rmtree(out, ignore_errors=True)
-    cf.solve(task, seed=seed, joints=[4], out=out, on_trial=on_trial, stop=lambda: bool(found), write=False)
+    cf.solve(_task("general_target3"), seed=seed, out=out, on_trial=on_trial, stop=lambda: bool(found), write=False)
     return found[0] if found else None
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true")
-    parser.add_argument("--seconds", type=float, default=None, help="wall budget per run (default 60, quick 20)")
-    parser.add_argument("--trials", type=int, default=None, help="trial budget per run (default 300, quick 100)")
+    parser.add_argument("--trials", default=None, help="equal-trials budgets, comma-separated (default 300,1000)")
+    parser.add_argument("--cpu", type=float, default=None, help="equal CPU budget per run [s] (default 30, quick 5)")
+    parser.add_argument("--seeds", default=",".join(map(str, SEEDS)))
     parser.add_argument("--out", default=str(ROOT / "runs" / "front"))
-    parser.add_argument("--tasks", default=None, help="comma-separated task names (default all, quick two)")
+    parser.add_argument("--tasks", default=None, help="comma-separated, of " + ", ".join(TASKS))
     parser.add_argument("--samplers", default=",".join(SAMPLERS), help="comma-separated, of " + ", ".join(SAMPLERS))
     parser.add_argument("--no-scara", action="store_true", help="skip the SCARA check of the full run")
-    parser.add_argument("--reuse", action="store_true",
-                        help="read back the runs already in --out instead of making them again (not those of --rerun)")
+    parser.add_argument("--reuse", action="store_true", help="read back the runs already in --out (not those of --rerun)")
     parser.add_argument("--rerun", default="", help="with --reuse: comma-separated samplers whose runs are made again")
-    parser.add_argument("--reference", action="store_true", help="make the longer runs' reference fronts")
+    parser.add_argument("--build-reference", action="store_true", help="make the reference fronts from scratch")
+    parser.add_argument("--reference-trials", type=int, default=3000)
+    parser.add_argument("--reference-runs", type=int, default=2, help="runs per refined search and task")
     args = parser.parse_args()
-    samplers = tuple(args.samplers.split(","))
-    seconds = args.seconds or (20.0 if args.quick else 60.0)
-    trials = args.trials or (100 if args.quick else 300)
     tasks = tuple(args.tasks.split(",")) if args.tasks else QUICK_TASKS if args.quick else tuple(TASKS)
     out = Path(args.out)
-    if args.reference:
-        make_reference(tasks, out)
+    if args.build_reference:
+        build_reference(tasks, args.reference_trials, args.reference_runs, out)
         return
+    try:
+        references = {name: load_reference(name) for name in tasks}
+    except StaleReference as exc:
+        print(f"front.py: {exc}", file=sys.stderr)
+        sys.exit(2)
+    samplers = tuple(args.samplers.split(","))
+    budgets = [int(n) for n in (args.trials or ("100" if args.quick else "300,1000")).split(",")]
+    cpu = args.cpu or (5.0 if args.quick else 30.0)
+    seeds = [int(s) for s in args.seeds.split(",")]
     results: dict[tuple, dict] = {}
     for name in tasks:
-        for seed in SEEDS:
+        for seed in seeds:
             for sampler in samplers:
-                key = (name, seed, sampler)
-                folder = out / "_".join(map(str, key))
+                folder = out / f"{name}_{seed}_{sampler}"
                 r = read_back(name, folder) if args.reuse and sampler not in args.rerun.split(",") else None
                 again = "" if r is None else "  (read back)"
                 if r is None:
-                    r = search(name, sampler, seed, folder, seconds, 100_000)
-                results[key] = r
-                short = "" if r["trials"] >= trials else f"  (fewer than {trials}: its equal-trials front is all of it)"
-                print(f"  {name} seed {seed} {sampler:<9} {r['trials']:5d} trials {r['seconds']:6.1f} s{short}{again}",
+                    r = search(name, sampler, seed, folder, max(budgets), cpu)
+                results[name, seed, sampler] = r
+                print(f"  {name} seed {seed} {sampler:<13} {r['trials']:5d} trials {r['cpu'][-1]:6.1f} CPU s{again}",
                       flush=True)
-    print()
-    print(f"hypervolume / reference front's, at {seconds:g} s per run (time) and at its first {trials} trials (trials)")
-    print(f"{'task':<17}{'mode':<8}" + "".join(f"{LABELS[s]:>11}" for s in samplers) + "   reference point")
-    medians: dict[str, list[float]] = {s: [] for s in samplers}
-    behind: list[str] = []  # tasks where the default's median is not above every other's
-    made: dict[str, tuple[float, float]] = {}  # reference points computed here (not in REFERENCE)
-    for name in tasks:
-        union = load_reference(name) + [p for k, r in results.items() if k[0] == name for p in r["points"]]
-        front = [union[i] for i in cf.non_dominated([(x, t) for _, x, t in union])]
-        ref = REFERENCE.get(name)
-        if ref is None:
-            ref = made[name] = reference_point(name, front)
-        best = ratio(front, ref, 1.0)
-        for mode, last in (("time", None), ("trials", trials)):
-            row = {s: [ratio([p for p in results[name, seed, s]["points"] if last is None or p[0] < last], ref, best)
-                       for seed in SEEDS] for s in samplers}
-            if mode == "time":
-                at_time = row
-                for s in samplers:
-                    medians[s] += row[s]
-                if "tpe" in row and _behind(row):
-                    behind.append(name)
-            print(f"{name:<17}{mode:<8}" + "".join(f"{statistics.median(row[s]):>11.3f}" for s in samplers)
-                  + f"   ({ref[0]:.4g} m, {ref[1]:.4g} N m)")
-        print(f"{'':<17}{'seeds':<8}" + "  ".join(" ".join(f"{v:.2f}" for v in at_time[s]) for s in samplers)
-              + "   (time, per seed)")
-    if made:
-        print("reference points of this run (for REFERENCE): "
-              + ", ".join(f'"{k}": ({x:.4g}, {t:.4g})' for k, (x, t) in made.items()))
-    if "tpe" in samplers:
-        d = statistics.median(medians["tpe"])
-        print(f"goal: D >= 0.95 {'met' if d >= 0.95 else 'NOT met'} (D = {d:.3f}); default above the others "
-              f"on every task: {'yes' if not behind else 'no, not on ' + ', '.join(behind)}")
+    report(tasks, samplers, seeds, budgets, cpu, references, results)
     if not args.quick and not args.no_scara:
         hits = [first_scara(seed, out / f"scara_{seed}") for seed in range(5)]
         print("scara (Target-3, 4 joints, default search, first trial within 1 mm and 1e-3 N m), seeds 0-4: "
               + " ".join("-" if h is None else str(h) for h in hits))
-    print("front: " + " ".join(f"{LABELS[s]} {statistics.median(medians[s]):.3f}" for s in samplers))
 
 
-def _behind(row: dict[str, list[float]]) -> bool:
-    """The default's median is not above another's. A tie at 1 (both found the whole reference
-    front) is not behind: nothing can be above it."""
-    mine = statistics.median(row["tpe"])
-    others = [statistics.median(v) for s, v in row.items() if s != "tpe"]
-    return any(o > mine + 1e-9 or (o >= mine - 1e-9 and mine < 1.0 - 1e-9) for o in others)
+def report(tasks, samplers, seeds, budgets, cpu, references, results) -> None:
+    """The table: per task and budget the median ratio over seeds of each search; the last line."""
+    print(f"\nhypervolume / reference front's: at each run's first N trials, and within {cpu:g} CPU s")
+    print(f"{'task':<17}{'budget':<9}" + "".join(f"{LABELS.get(s, s):>14}" for s in samplers) + "   reference point")
+    last: dict[str, list[float]] = {s: [] for s in samplers}
+    for name in tasks:
+        ref = reference_point(name, references[name])
+        best = ratio(references[name], ref, 1.0)
+        for budget in [*budgets, None]:
+            def kept(r: dict) -> list[tuple[float, float]]:
+                cut = (lambda n: n < budget) if budget else (lambda n: n < len(r["cpu"]) and r["cpu"][n] <= cpu)
+                return [(x, t) for n, x, t, _ in r["points"] if cut(n)]
+
+            row = {s: [ratio(kept(results[name, seed, s]), ref, best) for seed in seeds] for s in samplers}
+            if budget == max(budgets):
+                for s in samplers:
+                    last[s] += row[s]
+            label = f"{budget} tr" if budget else f"{cpu:g} s"
+            print(f"{name:<17}{label:<9}" + "".join(f"{statistics.median(row[s]):>14.3f}" for s in samplers)
+                  + f"   ({ref[0]:.4g} m, {ref[1]:.4g} N m)")
+    print("front: " + " ".join(f"{LABELS.get(s, s)} {statistics.median(last[s]):.3f}" for s in samplers))
 
 
 if __name__ == "__main__":
