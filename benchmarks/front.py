@@ -19,7 +19,7 @@ objectives divided by the reference point: 1.1 x the nadir of the stored front, 
 still grades a near miss. The reference fronts (``benchmarks/front_reference/<task>.json``) are
 made from scratch, never merged into old ones, by
 
-    python benchmarks/front.py --build-reference [--tasks lighting] [--reference-trials 3000 --reference-runs 2]
+    python benchmarks/front.py --build-reference [--tasks lighting] [--reference-trials 3000] [--reference-runs 3]
 
 the non-dominated union of ``--reference-runs`` runs of ``--reference-trials`` trials of every
 refined search (``tpe``, ``nsga2-refine``, ``random-refine``; seeds 1000, 1001, ...). Each file
@@ -255,7 +255,7 @@ def main() -> None:
     parser.add_argument("--rerun", default="", help="with --reuse: comma-separated samplers whose runs are made again")
     parser.add_argument("--build-reference", action="store_true", help="make the reference fronts from scratch")
     parser.add_argument("--reference-trials", type=int, default=3000)
-    parser.add_argument("--reference-runs", type=int, default=2, help="runs per refined search and task")
+    parser.add_argument("--reference-runs", type=int, default=3, help="runs per refined search and task")
     args = parser.parse_args()
     tasks = tuple(args.tasks.split(",")) if args.tasks else QUICK_TASKS if args.quick else tuple(TASKS)
     out = Path(args.out)
