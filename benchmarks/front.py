@@ -214,12 +214,16 @@ def _result(run: "cf.Run", cpu: list[float]) -> dict:
     return {"points": points, "cpu": cpu, "trials": len(cpu)}
 
 
-def read_back(name: str, out: Path) -> dict | None:
+def read_back(name: str, out: Path, trials: int, cpu: float) -> dict | None:
     """A run this script made before in ``out`` (``--reuse``), through the public API's
-    ``open_run`` (which checks that the study was made for this task), or None."""
+    ``open_run`` (which checks that the study was made for this task), or None when there is
+    none or it stopped short of ``trials`` trials or ``cpu`` CPU seconds."""
     if not (out / "cpu.json").exists():
         return None
-    return _result(cf.open_run(out / "run", task=_task(name)), json.loads((out / "cpu.json").read_text()))
+    at = json.loads((out / "cpu.json").read_text())
+    if len(at) < trials or not at or at[-1] < cpu:
+        return None
+    return _result(cf.open_run(out / "run", task=_task(name)), at)
 
 
 def ratio(points: list[tuple[float, float]], ref: tuple[float, float], best: float) -> float:
@@ -276,7 +280,8 @@ def main() -> None:
         for seed in seeds:
             for sampler in samplers:
                 folder = out / f"{name}_{seed}_{sampler}"
-                r = read_back(name, folder) if args.reuse and sampler not in args.rerun.split(",") else None
+                reuse = args.reuse and sampler not in args.rerun.split(",")
+                r = read_back(name, folder, max(budgets), cpu) if reuse else None
                 again = "" if r is None else "  (read back)"
                 if r is None:
                     r = search(name, sampler, seed, folder, max(budgets), cpu)
@@ -295,6 +300,7 @@ def report(tasks, samplers, seeds, budgets, cpu, references, results) -> None:
     print(f"\nhypervolume / reference front's: at each run's first N trials, and within {cpu:g} CPU s")
     print(f"{'task':<17}{'budget':<9}" + "".join(f"{LABELS.get(s, s):>14}" for s in samplers) + "   reference point")
     last: dict[str, list[float]] = {s: [] for s in samplers}
+    beyond: list[str] = []  # tasks where a run's front is larger than the reference front
     for name in tasks:
         ref = reference_point(name, references[name])
         best = ratio(references[name], ref, 1.0)
@@ -304,12 +310,17 @@ def report(tasks, samplers, seeds, budgets, cpu, references, results) -> None:
                 return [(x, t) for n, x, t, _ in r["points"] if cut(n)]
 
             row = {s: [ratio(kept(results[name, seed, s]), ref, best) for seed in seeds] for s in samplers}
+            if max(max(v) for v in row.values()) > 1 + 1e-9 and name not in beyond:
+                beyond.append(name)
             if budget == max(budgets):
                 for s in samplers:
                     last[s] += row[s]
             label = f"{budget} tr" if budget else f"{cpu:g} s"
             print(f"{name:<17}{label:<9}" + "".join(f"{statistics.median(row[s]):>14.3f}" for s in samplers)
                   + f"   ({ref[0]:.4g} m, {ref[1]:.4g} N m)")
+    if beyond:
+        print(f"runs above 1 on {', '.join(beyond)}: the reference front is weaker than a run's; rebuild it "
+              "with longer runs (--build-reference --reference-trials)")
     print("front: " + " ".join(f"{LABELS.get(s, s)} {statistics.median(last[s]):.3f}" for s in samplers))
 
 
