@@ -27,7 +27,8 @@ is stamped with the commit (``git rev-parse HEAD``, whether the tree was clean),
 that touched the evaluation code (``EVALUATION_PATHS`` and the task file), and the results of a
 few designs of the front (``CHECK_DESIGNS``). Loading a reference evaluates those designs again:
 a result off by more than 1e-6 relative, or another evaluation commit, refuses the reference with
-one line saying to rebuild it. The search code is not in the stamp on purpose: the reference
+one line saying to rebuild it (uncommitted changes to the evaluation code are caught by the check
+designs alone). The search code is not in the stamp on purpose: the reference
 must stay fixed while the search changes, so that the target does not move with the new search.
 
     python benchmarks/front.py [--quick] [--trials 300,1000] [--cpu 30] [--seeds 10,11,12] [--out runs/front]
@@ -81,7 +82,7 @@ CHECK_RTOL = 1e-6
 
 
 class StaleReference(Exception):
-    """A reference front the current code would not make: its one-line message says what to do."""
+    """A reference front that cannot be used (stale, missing) or made: its one line says what to do."""
 
 
 def _task(name: str) -> "cf.Task":
@@ -182,6 +183,9 @@ def build_reference(tasks: tuple[str, ...], trials: int, runs: int, out: Path, f
                 made.append({"sampler": sampler, "seed": seed, "trials": r["trials"],
                              "cpu_s": round(r["cpu"][-1] if r["cpu"] else 0.0, 1)})
                 say(f"  {name} {sampler} seed {seed}: {r['trials']} trials {made[-1]['cpu_s']:.0f} CPU s")
+        if not points:
+            raise StaleReference(f"{name}: no feasible design in its reference runs; give them more trials "
+                                 "(--reference-trials)")
         path = write_reference(name, points, made, folder)
         front = load_reference(name, folder)
         ref = reference_point(name, front)
@@ -263,10 +267,13 @@ def main() -> None:
     args = parser.parse_args()
     tasks = tuple(args.tasks.split(",")) if args.tasks else QUICK_TASKS if args.quick else tuple(TASKS)
     out = Path(args.out)
-    if args.build_reference:
-        build_reference(tasks, args.reference_trials, args.reference_runs, out)
-        return
+    for option, given, allowed in (("--tasks", tasks, TASKS), ("--samplers", args.samplers.split(","), SAMPLERS)):
+        if set(given) - set(allowed):
+            parser.error(f"{option} must be of {', '.join(allowed)}; got {', '.join(sorted(set(given) - set(allowed)))}")
     try:
+        if args.build_reference:
+            build_reference(tasks, args.reference_trials, args.reference_runs, out)
+            return
         references = {name: load_reference(name) for name in tasks}
     except StaleReference as exc:
         print(f"front.py: {exc}", file=sys.stderr)
