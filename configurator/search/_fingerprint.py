@@ -3,8 +3,15 @@
 A resumed run must search the same problem, or its cached results and Optuna's distributions
 are wrong. The fingerprint covers the normalised task (every field but those listed in
 :data:`NOT_RESULTS`, so a field added to :class:`Task` later is covered without a change here),
-the catalog's content and the versions of the search space and the evaluation. The budget,
-seed, sampler, workers and storage are not in it: changing them resumes.
+the catalog's content and the version of the search space. The budget, seed, sampler, workers
+and storage are not in it: changing them resumes.
+
+The evaluation has no version number here: a resume evaluates the study's first trials again
+and compares every number (search/_reference.py), which no forgotten bump can defeat. The
+search space keeps one: a parameter's range or choices can change while every old trial's
+values still fit the new space and evaluate the same (the torque weight's range widened from 1
+to 1e3 m^2), so a re-evaluation cannot see it, yet Optuna's samplers would then learn from
+trials of two spaces.
 """
 
 from __future__ import annotations
@@ -28,11 +35,6 @@ from ..task._task import Task
 #: 3: "tpe" starts the base at the box point nearest the targets (search/_space.py base_start).
 #: 4: the torque weight's range goes up to 1e3 m^2 (was 1).
 SPACE_VERSION = 4
-#: Bump when a candidate's evaluation changes its numbers (evaluation/, kinematics/).
-#: 2: "tpe" refines base and lengths before the evaluation (kinematics/_refine.py).
-#: 3: the IK solves a target again from more starts when all its accurate postures collide; the
-#: refinement counts errors beyond its knee (1 cm) by their norm.
-EVALUATION_VERSION = 3
 #: Task fields that do not change a trial's result (how long and with which randomness to search).
 NOT_RESULTS = frozenset({"name", "path", "catalog_path", "trials", "seed", "sampler",
                          "document"})  # the tables as read: their content is in the other fields
@@ -83,10 +85,10 @@ def catalog_content(path: Path) -> dict[str, Any]:
 
 
 def run_fingerprint(task: Task) -> dict[str, Any]:
-    """The fingerprint of a task's run: a digest per task field, the catalog's, and the versions."""
+    """The fingerprint of a task's run: a digest per task field, the catalog's, and the space version."""
     fields = {f.name: _digest(getattr(task, f.name)) for f in dataclasses.fields(task) if f.name not in NOT_RESULTS}
     return {"task": fields, "catalog": _digest(catalog_content(task.catalog_path)),
-            "space": SPACE_VERSION, "evaluation": EVALUATION_VERSION}
+            "space": SPACE_VERSION}
 
 
 def changes(recorded: dict[str, Any], current: dict[str, Any]) -> list[str]:
@@ -100,8 +102,7 @@ def changes(recorded: dict[str, Any], current: dict[str, Any]) -> list[str]:
         out.append("the catalog's content")
     if recorded.get("space") != current["space"]:
         out.append(f"the search space version ({recorded.get('space')} -> {current['space']})")
-    if recorded.get("evaluation") != current["evaluation"]:
-        out.append(f"the evaluation version ({recorded.get('evaluation')} -> {current['evaluation']})")
+    # An "evaluation" version in older studies' fingerprints is ignored: search/_reference.py checks it.
     return out
 
 

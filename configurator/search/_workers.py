@@ -30,7 +30,8 @@ import optuna
 from .._errors import ConfiguratorError, RunFailed
 from ..task._task import Task
 from ._fingerprint import ATTR_FINGERPRINT, check_fingerprint, run_fingerprint
-from ._storage import fail_stale_trials, mark_owner, open_storage, study_lock
+from ._reference import check_evaluation
+from ._storage import describe_url, fail_stale_trials, mark_owner, open_storage, study_lock
 
 #: Seeds the samplers take: numpy's RandomState accepts 0 .. 2**32 - 1.
 SEED_LIMIT = 2**32
@@ -77,12 +78,18 @@ def create_study(task: Task, storage: optuna.storages.BaseStorage,
 
 
 def load_study(task: Task, run_dir: Path, url: str | None = None) -> optuna.Study:
-    """The run's existing study (raises ConfiguratorError when there is none)."""
+    """The run's existing study, its evaluation checked (search/_reference.py).
+
+    Raises ConfiguratorError when there is none, :class:`EvaluationChanged` when the current
+    code evaluates its first trials differently.
+    """
     storage = open_storage(run_dir, url)
     try:
-        return optuna.load_study(study_name=task.name, storage=storage, sampler=optuna.samplers.RandomSampler())
+        study = optuna.load_study(study_name=task.name, storage=storage, sampler=optuna.samplers.RandomSampler())
     except KeyError:
         raise ConfiguratorError(f"{run_dir}: no study named {task.name!r} (run `configurator solve` first)") from None
+    check_evaluation(task, study.get_trials(deepcopy=False), str(run_dir) if url is None else describe_url(url))
+    return study
 
 
 def open_study(task: Task, storage: optuna.storages.BaseStorage, processes: int, where: str) -> list[int]:
@@ -99,7 +106,10 @@ def open_study(task: Task, storage: optuna.storages.BaseStorage, processes: int,
             storage.set_study_system_attr(study._study_id, ATTR_FINGERPRINT, current)
         else:
             check_fingerprint(recorded, current, where)
-        first = int(attrs.get(ATTR_PROCESSES, 0))
+    # Outside the lock (evaluations take a while) and before any write: a refused study is untouched.
+    check_evaluation(task, study.get_trials(deepcopy=False), where)
+    with study_lock(storage):
+        first = int(storage.get_study_system_attrs(study._study_id).get(ATTR_PROCESSES, 0))
         storage.set_study_system_attr(study._study_id, ATTR_PROCESSES, first + processes)
     fail_stale_trials(study)
     return list(range(first, first + processes))

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import socket
 import subprocess
@@ -240,3 +241,104 @@ def test_the_summary_says_when_no_design_reaches_any_target(tmp_path: Path, caps
     front = json.loads((tmp_path / "near" / "pareto.json").read_text())
     reached = any(t["error"] < 1e-3 for d in front["designs"] for t in d["targets"])
     assert ("No design reaches" in capsys.readouterr().out) == (not reached)
+
+
+# The evaluation check (search/_reference.py): a resume evaluates the study's first trials again.
+
+def test_an_unchanged_evaluation_resumes_after_checking_the_first_trials(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from configurator.search import _reference
+
+    out = tmp_path / "run"
+    task = _task(tmp_path, trials=6)
+    assert main(["solve", str(task), "--out", str(out), "--quiet", "--no-recording"]) == 0
+    checked = []
+    real = _reference.evaluate_design
+    monkeypatch.setattr(_reference, "evaluate_design", lambda *a, **k: checked.append(a[2]) or real(*a, **k))
+    assert main(["solve", str(task), "--out", str(out), "--quiet", "--no-recording", "--trials", "2"]) == 0
+    # The first three trials that evaluated a design of their own, and nothing else, were evaluated again.
+    own = _reference.reference_trials(_study(out).get_trials())
+    assert [t.number for t in own] == [0, 1, 2]
+    assert [d.to_json() for d in checked] == [t.user_attrs["design"] for t in own]
+    assert _states(_study(out)) == {"COMPLETE": 8}
+    # report and open_run check too, and accept it.
+    checked.clear()
+    assert main(["report", str(out), "--quiet", "--no-recording"]) == 0
+    assert len(checked) == 3
+
+
+def test_a_changed_evaluation_is_refused_on_resume_and_report(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                                               capsys: pytest.CaptureFixture) -> None:
+    import configurator as cf
+    from configurator.evaluation import _candidate
+
+    out = tmp_path / "run"
+    task = _task(tmp_path, trials=4)
+    assert main(["solve", str(task), "--out", str(out), "--quiet", "--no-recording"]) == 0
+    before = (out / "study.journal").read_bytes()
+    capsys.readouterr()
+    # The objectives kept to 1 mm / 1 mN m instead of 1e-9: the code computes other numbers now.
+    monkeypatch.setattr(_candidate, "OBJECTIVE_RESOLUTION", 1e-3)
+    # The first reference trial whose E_x moves by the rounding (an overlapping design's
+    # placeholder E_x is not rounded), by hand.
+    moved = next(t for t in _study(out).get_trials()
+                 if t.state.name == "COMPLETE" and t.user_attrs["result"]["violation"] == 0.0
+                 and abs(round(t.values[0], 3) - t.values[0]) > 1e-6 * t.values[0])
+    assert moved.number < 3
+    assert main(["solve", str(task), "--out", str(out), "--quiet", "--no-recording"]) == 2
+    err = capsys.readouterr().err
+    assert err == (f"configurator: {out}: the evaluation changed since this study was made (trial {moved.number}: "
+                   f"result.e_x was {moved.values[0]:.10g}, now {round(moved.values[0], 3):.10g}): "
+                   "--new or another --out\n")
+    assert (out / "study.journal").read_bytes() == before  # nothing written to the refused study
+    assert main(["report", str(out), "--quiet", "--no-recording"]) == 2
+    assert "the evaluation changed since this study was made" in capsys.readouterr().err
+    with pytest.raises(cf.ConfiguratorError, match="the evaluation changed"):
+        cf.open_run(out).trials()
+    # --new starts a study the current code made: accepted.
+    assert main(["solve", str(task), "--out", str(out), "--quiet", "--no-recording", "--new"]) == 0
+
+
+def test_a_changed_refinement_or_search_space_is_refused(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                                         capsys: pytest.CaptureFixture) -> None:
+    import dataclasses
+
+    from configurator.kinematics import _refine
+    from configurator.search import _space
+
+    out = tmp_path / "run"
+    task = _task(tmp_path, trials=3)
+    task.write_text(task.read_text().replace('sampler = "random"', 'sampler = "tpe"'))
+    assert main(["solve", str(task), "--out", str(out), "--quiet", "--no-recording"]) == 0
+    before = (out / "study.journal").read_bytes()
+    capsys.readouterr()
+
+    @dataclasses.dataclass(frozen=True)
+    class OneStep(_refine.RefineOptions):
+        iterations: int = 1
+
+    with monkeypatch.context() as m:  # the refinement stops after one step: other designs
+        m.setattr(_refine, "RefineOptions", OneStep)
+        assert main(["solve", str(task), "--out", str(out), "--quiet", "--no-recording"]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and re.search(r"\(trial [012]: design\.\S+ was \S+, now \S+ \(the refinement\)\)", err), err
+    with monkeypatch.context() as m:  # the torque weight's range changed: old trials' values still fit it
+        m.setattr(_space, "TORQUE_WEIGHT", (1e-6, 1e4))
+        assert main(["solve", str(task), "--out", str(out), "--quiet", "--no-recording"]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and "the search space changed (parameters torque_weight)" in err, err
+    assert (out / "study.journal").read_bytes() == before
+    assert main(["solve", str(task), "--out", str(out), "--quiet", "--no-recording", "--trials", "1"]) == 0
+
+
+def test_numbers_agree_within_a_millionth_and_the_rest_exactly() -> None:
+    from configurator.search._reference import first_difference
+
+    assert first_difference({"a": [1.0, 0.0, float("nan"), None, "x", True]},
+                            {"a": [1.0 + 0.9e-6, 0.9e-9, float("nan"), None, "x", True]}, "r") is None
+    assert first_difference([1.0], [1.0 + 1.1e-6], "r") == "r[0] was 1, now 1.0000011"
+    assert first_difference([0.0], [2e-9], "r") == "r[0] was 0, now 2e-09"
+    assert first_difference({"q": [1, 2]}, {"q": [1, 2, 3]}, "r") == "r.q (length) was 2, now 3"
+    assert first_difference({"ok": True}, {"ok": 1}, "r") == "r.ok was True, now 1"
+    assert first_difference({"reason": "a"}, {}, "r") == "r.reason was 'a', now missing"
+    assert first_difference([float("inf")], [1e308], "r") is not None
