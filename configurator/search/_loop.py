@@ -20,6 +20,8 @@ from typing import Callable, Sequence
 import optuna
 from optuna.trial import FrozenTrial, TrialState
 
+from ._optuna import optimize_loop, storage_of, study_id, trial_id
+
 Callback = Callable[[optuna.Study, FrozenTrial], None]
 FINISHED = (TrialState.COMPLETE, TrialState.FAIL, TrialState.PRUNED)
 #: The storage is read again once this process has run 1 / IMPORT_SHARE of the known trials [-].
@@ -42,9 +44,9 @@ class MirroredLoop:
             self._since_import += 1
             return
         self._since_import = 1
-        new = [t for t in self.study.get_trials(deepcopy=False, states=FINISHED) if t._trial_id not in self._known]
+        new = [t for t in self.study.get_trials(deepcopy=False, states=FINISHED) if trial_id(t) not in self._known]
         for t in new:
-            self._known.add(t._trial_id)
+            self._known.add(trial_id(t))
         if new:
             self.mirror.add_trials(new)
 
@@ -55,11 +57,9 @@ class MirroredLoop:
         An exception in ``catch`` fails its trial alone; any other is recorded as the trial's
         failure, ends the loop and propagates (as in ``study.optimize``).
         """
-        storage, study_id = self.study._storage, self.study._study_id
-        # study.stop() is allowed only inside an optimize loop; it sets _stop_flag (Optuna 5.x).
-        self.study._stop_flag = False
-        self.study._thread_local.in_optimize_loop = True
-        try:
+        storage, sid = storage_of(self.study), study_id(self.study)
+        # study.stop() is allowed only inside an optimize loop: this is one.
+        with optimize_loop(self.study) as stop_requested:
             for _ in range(n_trials):
                 started = time.perf_counter()
                 self._import()
@@ -73,17 +73,15 @@ class MirroredLoop:
                 except BaseException:
                     # As study.optimize: the interrupted trial is recorded as failed, then the error goes on.
                     frozen = self.mirror.tell(trial, None, state=TrialState.FAIL, skip_if_finished=False)
-                    storage.create_new_trial(study_id, template_trial=frozen)
+                    storage.create_new_trial(sid, template_trial=frozen)
                     raise
                 started = time.perf_counter()
                 frozen = self.mirror.tell(trial, values, state=state, skip_if_finished=False)
-                trial_id = storage.create_new_trial(study_id, template_trial=frozen)
-                self._known.add(trial_id)
-                persisted = storage.get_trial(trial_id)
+                tid = storage.create_new_trial(sid, template_trial=frozen)
+                self._known.add(tid)
+                persisted = storage.get_trial(tid)
                 self.storage_seconds += time.perf_counter() - started
                 for callback in callbacks:
                     callback(self.study, persisted)
-                if self.study._stop_flag:
+                if stop_requested():
                     break
-        finally:
-            self.study._thread_local.in_optimize_loop = False

@@ -13,13 +13,13 @@ every ``refit_fraction * n`` trials: the cost per trial stays flat as the study 
 group decomposition of the search space is updated with new trials only, not rebuilt. A trial
 whose design the study had evaluated counts among the bad trials only.
 
-It uses TPESampler's internals (``_split_trials``, ``_build_parzen_estimator``) of Optuna 5.x;
-``benchmarks/search.py`` compares it with the plain sampler (``tpe-plain``) in the same run.
+It uses TPESampler's internals (the split, the Parzen estimators, the acquisition) through
+search/_optuna.py, where every Optuna internal is kept and contract-tested; ``benchmarks/search.py``
+compares it with the plain sampler (``tpe-plain``) in the same run.
 """
 
 from __future__ import annotations
 
-import copy
 import math
 import warnings
 from typing import Any
@@ -27,10 +27,9 @@ from typing import Any
 import numpy as np
 import optuna
 from optuna.distributions import BaseDistribution
-from optuna.samplers._tpe import sampler as _tpe
-from optuna.search_space.group_decomposed import _SearchSpaceGroup
-from optuna.trial import FrozenTrial, TrialState
+from optuna.trial import FrozenTrial
 
+from ._optuna import SearchSpaceGroups, TPEBase, cached_finished_trials
 from ._search import ATTR_DUPLICATE
 
 #: Refit a group's estimators once the study has this many more trials than at the fit [-].
@@ -50,7 +49,7 @@ STARTUP_TRIALS = 10
 EXPLORE = 0.2
 
 
-class RefitTPE(optuna.samplers.TPESampler):
+class RefitTPE(TPEBase):
     """Multivariate, grouped TPE (no constant liar) that refits every ``refit_fraction`` of growth."""
 
     def __init__(self, seed: int | None = None, refit_fraction: float = REFIT_FRACTION, explore: float | None = None,
@@ -63,7 +62,7 @@ class RefitTPE(optuna.samplers.TPESampler):
         self._explore = EXPLORE if explore is None else explore
         self._explore_seed = 0 if seed is None else seed
         self._fits: dict[tuple, tuple[int, Any, Any]] = {}
-        self._groups = _SearchSpaceGroup()
+        self._groups = SearchSpaceGroups()
         self._grouped: set[int] = set()
         self._finished: list[FrozenTrial] = []
 
@@ -74,41 +73,40 @@ class RefitTPE(optuna.samplers.TPESampler):
     def infer_relative_search_space(self, study: optuna.Study, trial: FrozenTrial) -> dict[str, BaseDistribution]:
         # Incremental version of _GroupDecomposedSearchSpace.calculate: only new trials are added.
         # The finished trials are read once a trial here, not once per group.
-        self._finished = study._get_trials(deepcopy=False, states=(TrialState.COMPLETE, TrialState.PRUNED),
-                                           use_cache=True)
+        self._finished = cached_finished_trials(study)
         for t in self._finished:
             if t.number not in self._grouped:
                 self._grouped.add(t.number)
-                self._groups.add_distributions(t.distributions)
-        self._search_space_group = copy.copy(self._groups)
-        self._search_space_group._search_spaces = list(self._groups.search_spaces)
-        return {name: d for space in self._groups.search_spaces for name, d in sorted(space.items()) if not d.single()}
+                self._groups.add(t.distributions)
+        self.use_groups(self._groups)
+        return {name: d for space in self._groups.spaces for name, d in sorted(space.items()) if not d.single()}
 
     def _explores(self, trial: FrozenTrial) -> bool:
         """This trial is drawn at random (seeded by the sampler's seed and the trial number)."""
         return self._explore > 0.0 and np.random.default_rng((self._explore_seed, trial.number)).random() < self._explore
 
-    def _sample_relative(self, study: optuna.Study, trial: FrozenTrial,
-                         search_space: dict[str, BaseDistribution]) -> dict[str, Any]:
-        if not search_space or len(self._finished) < self._n_startup_trials or self._explores(trial):
+    def sample_group(self, study: optuna.Study, trial: FrozenTrial,
+                     search_space: dict[str, BaseDistribution]) -> dict[str, Any]:
+        if not search_space or len(self._finished) < self.startup_trials or self._explores(trial):
             return {}
-        return self._sample(study, trial, search_space)
+        return self.sample_params(study, trial, search_space)
 
     def sample_independent(self, study: optuna.Study, trial: FrozenTrial, param_name: str,
                            param_distribution: BaseDistribution) -> Any:
         if self._explores(trial):
-            return self._random_sampler.sample_independent(study, trial, param_name, param_distribution)
+            return self.random_sampler.sample_independent(study, trial, param_name, param_distribution)
         return super().sample_independent(study, trial, param_name, param_distribution)
 
-    def _sample(self, study: optuna.Study, trial: FrozenTrial, search_space: dict[str, BaseDistribution]) -> dict[str, Any]:
+    def sample_params(self, study: optuna.Study, trial: FrozenTrial,
+                      search_space: dict[str, BaseDistribution]) -> dict[str, Any]:
         trials = self._finished
         if not trials or trials[-1].number >= trial.number:  # sample_independent outside infer...: read again
-            trials = study._get_trials(deepcopy=False, states=(TrialState.COMPLETE, TrialState.PRUNED), use_cache=True)
+            trials = cached_finished_trials(study)
         n = len(trials)
         key = tuple(sorted((name, repr(d)) for name, d in search_space.items()))
         fit = self._fits.get(key)
         if fit is None or n >= fit[0] + max(1, math.ceil(self._refit_fraction * fit[0])):
-            gamma = self._gamma or (_tpe.default_gamma if len(study.directions) <= 1 else _tpe.default_gamma_multiobjective)
+            gamma = self.gamma(study)
             # A trial whose design the study had evaluated (``ATTR_DUPLICATE``) counts once among
             # the good and every time among the bad. On lighting 45 % of the trials refine to a
             # design already seen (another torque weight, the same base): counted as new, those
@@ -118,13 +116,13 @@ class RefitTPE(optuna.samplers.TPESampler):
             # Hypervolume ratios at 60 s, seeds 0-2, medians: lighting 0.905 -> 0.924, Target-1
             # 0.965 -> 0.973; left out altogether 0.942 and 0.967.
             unique = [t for t in trials if not t.user_attrs.get(ATTR_DUPLICATE)]
-            below, above = _tpe._split_trials(study, unique, gamma(len(unique)))
+            below, above = self.split(study, unique, gamma(len(unique)))
             above += [t for t in trials if t.user_attrs.get(ATTR_DUPLICATE)]
             if len(above) > ABOVE_CAP:
                 keep = np.sort(np.random.default_rng(n).choice(len(above), ABOVE_CAP, replace=False))
                 above = [above[i] for i in keep]
-            fit = (n, self._build_parzen_estimator(study, search_space, below, handle_below=True),
-                   self._build_parzen_estimator(study, search_space, above, handle_below=False), [])
+            fit = (n, self.build_estimator(study, search_space, below, below=True),
+                   self.build_estimator(study, search_space, above, below=False), [])
             self._fits[key] = fit
         _, mpe_below, mpe_above, ready = fit
         if not ready:
@@ -135,9 +133,9 @@ class RefitTPE(optuna.samplers.TPESampler):
     def _draw(self, mpe_below: Any, mpe_above: Any, count: int) -> list[dict[str, Any]]:
         """``count`` candidates from one fit, in one vectorised acquisition: each is the argmax
         over its own ``n_ei_candidates`` samples, as ``count`` separate draws would be."""
-        m = self._n_ei_candidates
-        samples = mpe_below.sample(self._rng.rng, m * count)
-        acquisition = self._compute_acquisition_func(samples, mpe_below, mpe_above).reshape(count, m)
+        m = self.ei_candidates
+        samples = self.sample_estimator(mpe_below, self.rng, m * count)
+        acquisition = self.acquisition(samples, mpe_below, mpe_above).reshape(count, m)
         best = np.argmax(acquisition, axis=1) + m * np.arange(count)
         # Popped from the end: reverse so the first draw is served first.
         return [{name: values[i].item() for name, values in samples.items()} for i in best[::-1]]

@@ -20,11 +20,11 @@ from pathlib import Path
 from typing import Callable, ContextManager, Iterator
 
 import optuna
-from optuna.storages.journal._file import BaseJournalFileLock  # the documented base of lock_obj, not re-exported
 
 from .._errors import ConfiguratorError
 from .._files import JOURNAL_NAME
 from .._lock import lock, unlock
+from ._optuna import JournalFileLock, fail_trial, set_trial_system_attr
 
 #: RDB heartbeats [s]: a trial on another host whose process stops beating for GRACE_S is failed.
 HEARTBEAT_S, GRACE_S = 10, 30
@@ -41,7 +41,7 @@ class StorageError(ConfiguratorError):
     """The study's storage cannot be opened: the message is one line naming the storage."""
 
 
-class FlockJournalLock(BaseJournalFileLock):
+class FlockJournalLock(JournalFileLock):
     """The journal's write lock as ``flock`` on a side file: never stale, a dead process holds nothing.
 
     Re-entrant within a process, so a read-modify-write of a study attribute can hold it around
@@ -116,7 +116,7 @@ def _clear_symlink_lock(path: Path) -> None:
 
 
 @contextlib.contextmanager
-def _hold(lock: BaseJournalFileLock) -> Iterator[None]:
+def _hold(lock: JournalFileLock) -> Iterator[None]:
     lock.acquire()
     try:
         yield
@@ -220,7 +220,7 @@ def _one_line(exc: BaseException) -> str:
 
 def mark_owner(trial: optuna.Trial) -> None:
     """Record which host and process runs ``trial``, so a resume can tell a dead trial from a live one."""
-    trial.storage.set_trial_system_attr(trial._trial_id, ATTR_OWNER, [socket.gethostname(), os.getpid()])
+    set_trial_system_attr(trial, ATTR_OWNER, [socket.gethostname(), os.getpid()])
 
 
 def fail_stale_trials(study: optuna.Study) -> list[int]:
@@ -242,7 +242,7 @@ def fail_stale_trials(study: optuna.Study) -> list[int]:
             stale = owner[0] == host and (owner[1] == os.getpid() or not pid_alive(int(owner[1])))
         if stale:
             try:
-                study._storage.set_trial_state_values(t._trial_id, optuna.trial.TrialState.FAIL)
+                fail_trial(study, t)
             except RuntimeError:  # finished meanwhile: it was not stale after all
                 continue
             failed.append(t.number)

@@ -30,6 +30,7 @@ import optuna
 from .._errors import ConfiguratorError, RunFailed
 from ..task._task import Task
 from ._fingerprint import ATTR_FINGERPRINT, check_fingerprint, run_fingerprint
+from ._optuna import study_id, trial_id
 from ._reference import check_evaluation
 from ._storage import describe_url, fail_stale_trials, mark_owner, open_storage, study_lock
 
@@ -100,17 +101,17 @@ def open_study(task: Task, storage: optuna.storages.BaseStorage, processes: int,
     current = run_fingerprint(task)
     with study_lock(storage):
         study = create_study(task, storage)
-        attrs = storage.get_study_system_attrs(study._study_id)
+        attrs = storage.get_study_system_attrs(study_id(study))
         recorded = attrs.get(ATTR_FINGERPRINT)
         if recorded is None and not study.get_trials(deepcopy=False):
-            storage.set_study_system_attr(study._study_id, ATTR_FINGERPRINT, current)
+            storage.set_study_system_attr(study_id(study), ATTR_FINGERPRINT, current)
         else:
             check_fingerprint(recorded, current, where)
     # Outside the lock (evaluations take a while) and before any write: a refused study is untouched.
     check_evaluation(task, study.get_trials(deepcopy=False), where)
     with study_lock(storage):
-        first = int(storage.get_study_system_attrs(study._study_id).get(ATTR_PROCESSES, 0))
-        storage.set_study_system_attr(study._study_id, ATTR_PROCESSES, first + processes)
+        first = int(storage.get_study_system_attrs(study_id(study)).get(ATTR_PROCESSES, 0))
+        storage.set_study_system_attr(study_id(study), ATTR_PROCESSES, first + processes)
     fail_stale_trials(study)
     return list(range(first, first + processes))
 
@@ -161,7 +162,7 @@ def _worker(task: Task, run_dir: Path, settings: SearchSettings, seed: int, tria
     optuna.logging.set_verbosity(optuna.logging.ERROR)
 
     def report(study: optuna.Study, trial: optuna.trial.FrozenTrial) -> None:
-        events.put(("trial", trial._trial_id))
+        events.put(("trial", trial_id(trial)))
         if stop.is_set() or os.getppid() != parent:
             study.stop()
 

@@ -328,13 +328,13 @@ def test_a_refinement_ending_at_a_design_already_evaluated_reuses_it_and_counts_
 
     good: set[int] = set()
     bad: set[int] = set()
-    build = RefitTPE._build_parzen_estimator
+    build = RefitTPE.build_estimator
 
-    def recording_build(self, study, search_space, trials, handle_below):  # type: ignore[no-untyped-def]
-        (good if handle_below else bad).update(t.number for t in trials)
-        return build(self, study, search_space, trials, handle_below)
+    def recording_build(self, study, search_space, trials, below):  # type: ignore[no-untyped-def]
+        (good if below else bad).update(t.number for t in trials)
+        return build(self, study, search_space, trials, below)
 
-    monkeypatch.setattr(RefitTPE, "_build_parzen_estimator", recording_build)
+    monkeypatch.setattr(RefitTPE, "build_estimator", recording_build)
     task = cf.load_task(Path(__file__).resolve().parents[2] / "examples" / "lighting.toml")
     run = cf.solve(task, trials=80, out=tmp_path / "run", write=False)
     trials = run.study.get_trials(deepcopy=False)

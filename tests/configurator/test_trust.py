@@ -18,6 +18,7 @@ import optuna
 import pytest
 
 from configurator.cli._cli import main
+from configurator.search._optuna import storage_of, study_id, trial_id
 from configurator.search._storage import ATTR_OWNER, fail_stale_trials, open_storage, repair_journal
 from configurator.search._workers import (ATTR_PROCESSES, SEED_LIMIT, SearchSettings, create_study, open_study,
                                           process_seed, run_search)
@@ -87,7 +88,7 @@ def test_process_numbers_never_repeat_and_seeds_stay_in_range(tmp_path: Path) ->
     storage = open_storage(tmp_path, None)
     assert open_study(task, storage, 1, "here") == [0]
     assert open_study(task, storage, 3, "here") == [1, 2, 3]
-    assert storage.get_study_system_attrs(create_study(task, storage)._study_id)[ATTR_PROCESSES] == 4
+    assert storage.get_study_system_attrs(study_id(create_study(task, storage)))[ATTR_PROCESSES] == 4
     seeds = {process_seed(SEED_LIMIT - 1, n) for n in range(1000)}
     assert len(seeds) == 1000 and all(0 <= s < SEED_LIMIT for s in seeds)
     assert process_seed(7, 0) == 7
@@ -105,9 +106,9 @@ def test_only_dead_processes_trials_are_failed(tmp_path: Path) -> None:
     for what, owner in owners.items():
         trials[what] = study.ask()
         if owner is not None:
-            study._storage.set_trial_system_attr(trials[what]._trial_id, ATTR_OWNER, owner)
+            storage_of(study).set_trial_system_attr(trial_id(trials[what]), ATTR_OWNER, owner)
     assert fail_stale_trials(study) == [trials["dead"].number]
-    states = {what: study._storage.get_trial(t._trial_id).state.name for what, t in trials.items()}
+    states = {what: storage_of(study).get_trial(trial_id(t)).state.name for what, t in trials.items()}
     assert states == {"live": "RUNNING", "dead": "FAIL", "other host": "RUNNING", "no owner": "RUNNING"}
 
 
