@@ -6,3 +6,4 @@ TRIALS_NAME = "trials.csv"
 PARETO_NAME = "pareto.json"
 PLOT_NAME = "pareto.png"
 DESIGNS_DIR = "designs"
+RUN_INFO_NAME = "run.json"  #: which study the folder holds and where (results/_task_copy.py)

@@ -13,9 +13,10 @@ from pathlib import Path
 from typing import Any
 
 from .._errors import ConfiguratorError
+from .._files import RUN_INFO_NAME as RUN_INFO
 from ..task._task import Task, task_from_dict
 
-TASK_COPY, CATALOG_COPY, RUN_INFO = "task.json", "catalog.toml", "run.json"
+TASK_COPY, CATALOG_COPY = "task.json", "catalog.toml"
 
 
 def write_task_copy(folder: Path, task: Task, storage: str | None) -> None:

@@ -22,7 +22,7 @@ from typing import Callable, ContextManager, Iterator
 import optuna
 
 from .._errors import ConfiguratorError
-from .._files import JOURNAL_NAME
+from .._files import JOURNAL_NAME, RUN_INFO_NAME
 from .._lock import lock, unlock
 from ._optuna import JournalFileLock, fail_trial, set_trial_system_attr
 
@@ -265,10 +265,24 @@ def pid_alive(pid: int) -> bool:
 
 
 
+def study_names(storage: optuna.storages.BaseStorage) -> set[str]:
+    """The names of the studies in a storage."""
+    return {s.study_name for s in optuna.get_all_study_summaries(storage, include_best_trial=False)}
+
+
+def folder_study(run_dir: Path) -> str | None:
+    """The study the run folder's outputs were made from (its run.json), None before any output."""
+    try:
+        return json.loads((run_dir / RUN_INFO_NAME).read_text()).get("study")
+    except (OSError, ValueError, AttributeError):
+        return None
+
+
 def move_study_aside(run_dir: Path, url: str | None, name: str) -> str | None:
-    """Keep the study named ``name`` under another name so a new run starts empty; returns where
+    """Keep the run folder's study under another name so a new run starts empty; returns where
     it went (None when there was no study). A journal is renamed in its folder; a database
-    study is copied to ``<name>-<UTC time>`` and the original deleted."""
+    study (``name``, or the one the folder's outputs came from when the task was renamed) is
+    copied to ``<its name>-<UTC time>`` and the original deleted."""
     stamp = datetime.datetime.now(datetime.timezone.utc).strftime("%Y%m%dT%H%M%S")
     if url is None:
         journal = run_dir / JOURNAL_NAME
@@ -278,8 +292,12 @@ def move_study_aside(run_dir: Path, url: str | None, name: str) -> str | None:
         os.rename(journal, aside)
         return str(aside)
     storage = open_storage(run_dir, url)
-    if name not in {s.study_name for s in optuna.get_all_study_summaries(storage, include_best_trial=False)}:
-        return None
-    optuna.copy_study(from_study_name=name, from_storage=storage, to_storage=storage, to_study_name=f"{name}-{stamp}")
-    optuna.delete_study(study_name=name, storage=storage)
-    return f"study {name}-{stamp} in {describe_url(url)}"
+    present = study_names(storage)
+    moved = []
+    for old in dict.fromkeys((name, folder_study(run_dir))):
+        if old in present:
+            optuna.copy_study(from_study_name=old, from_storage=storage, to_storage=storage,
+                              to_study_name=f"{old}-{stamp}")
+            optuna.delete_study(study_name=old, storage=storage)
+            moved.append(f"study {old}-{stamp}")
+    return f"{' and '.join(moved)} in {describe_url(url)}" if moved else None

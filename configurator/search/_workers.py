@@ -29,10 +29,11 @@ import optuna
 
 from .._errors import ConfiguratorError, RunFailed
 from ..task._task import Task
-from ._fingerprint import ATTR_FINGERPRINT, check_fingerprint, run_fingerprint
+from ._fingerprint import ATTR_FINGERPRINT, FingerprintMismatch, changes, check_fingerprint, run_fingerprint
 from ._optuna import study_id, trial_id
 from ._reference import check_evaluation
-from ._storage import describe_url, fail_stale_trials, mark_owner, open_storage, study_lock
+from ._storage import (describe_url, fail_stale_trials, folder_study, mark_owner, open_storage, study_lock,
+                       study_names)
 
 #: Seeds the samplers take: numpy's RandomState accepts 0 .. 2**32 - 1.
 SEED_LIMIT = 2**32
@@ -91,6 +92,29 @@ def load_study(task: Task, run_dir: Path, url: str | None = None) -> optuna.Stud
         raise ConfiguratorError(f"{run_dir}: no study named {task.name!r} (run `configurator solve` first)") from None
     check_evaluation(task, study.get_trials(deepcopy=False), str(run_dir) if url is None else describe_url(url))
     return study
+
+
+def check_one_study(task: Task, storage: optuna.storages.BaseStorage, run_dir: Path, journal: bool,
+                    where: str) -> None:
+    """A run folder holds one study: refuse a task of another name, as a changed task.
+
+    The folder's study is every study of its journal, or, in a database (which holds many), the
+    one its outputs were made from (run.json) while it still exists there.
+    """
+    present = study_names(storage)
+    if journal:
+        others = sorted(present - {task.name})
+    else:
+        recorded = folder_study(run_dir)
+        others = [recorded] if recorded is not None and recorded != task.name and recorded in present else []
+    if not others:
+        return
+    old = others[0]
+    recorded = storage.get_study_system_attrs(storage.get_study_id_from_name(old)).get(ATTR_FINGERPRINT)
+    changed = [f"the name ({old!r} -> {task.name!r})"] + (changes(recorded, run_fingerprint(task)) if recorded else [])
+    raise FingerprintMismatch(
+        f"{where}: the study there was made for another problem ({', '.join(changed)} changed; a run folder "
+        "holds one study); start a new run with another --out, or pass --new to move the old study aside")
 
 
 def open_study(task: Task, storage: optuna.storages.BaseStorage, processes: int, where: str) -> list[int]:
@@ -198,6 +222,7 @@ def _run_search(task: Task, run_dir: Path, settings: SearchSettings, callbacks: 
                 stop: StopFlag | None) -> optuna.Study:
     storage = open_storage(run_dir, settings.storage)
     workers = max(1, min(settings.workers, task.trials))
+    check_one_study(task, storage, run_dir, settings.storage is None, str(run_dir))
     numbers = open_study(task, storage, workers, str(run_dir) if settings.storage is None else "--storage")
     shares = [task.trials // workers + (k < task.trials % workers) for k in range(workers)]
     context = multiprocessing.get_context("spawn")

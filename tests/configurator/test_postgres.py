@@ -133,3 +133,28 @@ def test_connection_problems_are_one_line_and_write_nothing(server: pgtest.Serve
                                   "with pip install -e '.[postgres]'"}[problem]
     assert expected in err and "wrong" not in err.split("@")[0], err
     assert not out.exists()
+
+
+def test_a_renamed_task_in_a_folder_of_a_database_study_is_refused(server: pgtest.Server, tmp_path: Path,
+                                                                    capsys: pytest.CaptureFixture) -> None:
+    url = server.fresh_database()
+    task = _task(tmp_path)
+    out = tmp_path / "out"
+    flags = ["--storage", url, "--out", str(out), "--quiet", "--no-recording", "--trials", "2"]
+    assert main(["solve", str(task), *flags]) == 0
+    # The database holds many studies; the folder holds one: the one its outputs came from.
+    renamed = tmp_path / "renamed.toml"
+    renamed.write_text(task.read_text().replace('name = "pg"', 'name = "pg2"'))
+    assert main(["solve", str(renamed), "--storage", url, "--out", str(tmp_path / "elsewhere"), "--quiet",
+                 "--no-recording", "--trials", "1"]) == 0
+    capsys.readouterr()
+    front = (out / "pareto.json").read_bytes()
+    assert main(["solve", str(renamed), *flags]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and f"{out}: the study there was made for another problem (the name ('pg' -> 'pg2') " \
+        "changed; a run folder holds one study)" in err, err
+    assert (out / "pareto.json").read_bytes() == front and len(_trials(url)) == 2
+    # --new keeps the folder's study aside under another name and starts the renamed one here.
+    assert main(["solve", str(renamed), *flags, "--new"]) == 0
+    names = {s.study_name for s in optuna.get_all_study_summaries(open_storage(Path("."), url))}
+    assert "pg" not in names and "pg2" in names and any(n.startswith("pg-") for n in names), names

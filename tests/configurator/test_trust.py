@@ -343,3 +343,31 @@ def test_numbers_agree_within_a_millionth_and_the_rest_exactly() -> None:
     assert first_difference({"ok": True}, {"ok": 1}, "r") == "r.ok was True, now 1"
     assert first_difference({"reason": "a"}, {}, "r") == "r.reason was 'a', now missing"
     assert first_difference([float("inf")], [1e308], "r") is not None
+
+
+def test_a_run_folder_holds_one_study_a_renamed_task_is_refused(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    out = tmp_path / "run"
+    task = _task(tmp_path, trials=3)
+    assert main(["solve", str(task), "--out", str(out), "--quiet", "--no-recording"]) == 0
+    journal, front = (out / "study.journal").read_bytes(), (out / "pareto.json").read_bytes()
+    capsys.readouterr()
+    renamed = tmp_path / "renamed.toml"
+    renamed.write_text(task.read_text().replace('name = "trust"', 'name = "other"'))
+    assert main(["solve", str(renamed), "--out", str(out), "--quiet", "--no-recording"]) == 2
+    err = capsys.readouterr().err
+    assert err == (f"configurator: {out}: the study there was made for another problem (the name ('trust' -> "
+                   "'other') changed; a run folder holds one study); start a new run with another --out, or pass "
+                   "--new to move the old study aside\n")
+    # Renamed and moved: both named.
+    moved = _task(tmp_path, trials=3, tx=0.25, name="moved")
+    moved.write_text(moved.read_text().replace('name = "trust"', 'name = "moved"'))
+    assert main(["solve", str(moved), "--out", str(out), "--quiet", "--no-recording"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "(the name ('trust' -> 'moved'), [[targets]] changed;" in err, err
+    assert (out / "study.journal").read_bytes() == journal and (out / "pareto.json").read_bytes() == front
+    assert {s.study_name for s in optuna.get_all_study_summaries(open_storage(out, None))} == {"trust"}
+    # --new keeps the old study aside and starts the renamed one.
+    assert main(["solve", str(renamed), "--out", str(out), "--quiet", "--no-recording", "--new"]) == 0
+    (aside,) = out.glob("study-*.journal")
+    assert aside.read_bytes() == journal
+    assert json.loads((out / "run.json").read_text())["study"] == "other"
