@@ -218,7 +218,7 @@ def solve(
     if spawn_viewer:
         from grammar import Grammar, load_catalog
 
-        from .recording._recording import live_recording
+        from .recording._live import live_recording
 
         live = live_recording(task, Grammar(load_catalog(task.catalog_path)))
         if live is not None:

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import sys
-
 import rerun as rr
 
 from grammar import Grammar
@@ -15,18 +13,7 @@ from ._front import Window
 from ._recording import APPLICATION_ID, Recorder, recording_id
 from ._static import log_static
 from ._scene import TIMELINE
-
-
-def spawn_or_warn() -> str | None:
-    """A live viewer's URL, or None (and a warning) when none can start: the file is written anyway."""
-    from .._errors import ConfiguratorError
-    from ._view import spawn_viewer
-
-    try:
-        return spawn_viewer()
-    except ConfiguratorError as exc:
-        print(f"configurator: no live viewer: {exc}; writing the recording only", file=sys.stderr)
-        return None
+from ._spawn import spawn_or_warn
 
 
 class LiveRecording:

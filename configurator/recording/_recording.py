@@ -36,6 +36,7 @@ from . import _layout as L
 from ._documents import OPENING_RULE, candidate_summary, run_summary
 from ._static import SURFACE_NAME, log_static, surface_at_base, surface_extent
 from ._front import RunningFront, Window, final_front, opening_design, reference_point, staircase
+from ._spawn import spawn_or_warn
 from ._scene import (
     CURRENT_UI, FRONT_UI, GOAL_UI, LINE_UI, MARK_UI, POINT_UI, PARETO_TIMELINE, TIMELINE, _BASE_PACKED, _BOX_FILL,
     _FRONT_PACKED, _JOINT_PACKED, _MISSED_PACKED, _OVERLAP_PACKED, _SURFACE_PACKED, _TARGET_PACKED, Geometry, _Derived, _Rows,
@@ -250,8 +251,6 @@ def record_run(run_dir: Path, task: Task, grammar: Grammar, study: optuna.Study,
     With ``spawn`` the recording also streams to a native Rerun viewer (started if none listens
     on the default port).
     """
-    from ._live import spawn_or_warn
-
     run_dir = Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
     path = run_dir / RECORDING_NAME
@@ -289,10 +288,3 @@ def record_run(run_dir: Path, task: Task, grammar: Grammar, study: optuna.Study,
     rec.disconnect()
     os.replace(tmp, path)
     return path
-
-
-def live_recording(task: Task, grammar: Grammar):  # noqa: ANN201 (a LiveRecording or None)
-    """A live stream to a (spawned) viewer, or None with a warning when no viewer can start."""
-    from ._live import live_recording as live
-
-    return live(task, grammar)

@@ -29,7 +29,8 @@ from ..evaluation._candidate import evaluate_design, refine_design
 from ..evaluation._design import Design
 from ..task._task import Task
 from ._fingerprint import FingerprintMismatch
-from ._search import ATTR_DESIGN, ATTR_DUPLICATE, ATTR_PROPOSAL, ATTR_RESULT, result_of
+from ._attrs import ATTR_DESIGN, ATTR_DUPLICATE, ATTR_PROPOSAL, ATTR_RESULT
+from ._search import result_of
 from ._space import DesignSpace
 
 #: Trials evaluated again on every resume (each costs one evaluation, two with the refinement).

@@ -29,8 +29,8 @@ import optuna
 from optuna.distributions import BaseDistribution
 from optuna.trial import FrozenTrial
 
+from ._attrs import ATTR_DUPLICATE
 from ._optuna import SearchSpaceGroups, TPEBase, cached_finished_trials
-from ._search import ATTR_DUPLICATE
 
 #: Refit a group's estimators once the study has this many more trials than at the fit [-].
 REFIT_FRACTION = 0.1

@@ -19,14 +19,8 @@ from ..evaluation._candidate import CandidateResult, evaluate_design, refine_des
 from ..evaluation._design import Design
 from ._space import DesignSpace
 from ..task._task import Task
-
-#: User attributes each trial carries (read back by results and recording).
-#: ``design`` is the design as evaluated (refined); ``proposal`` the key of what the sampler proposed.
-ATTR_DESIGN, ATTR_RESULT, ATTR_EVAL_SECONDS, ATTR_PROPOSAL = "design", "result", "eval_seconds", "proposal"
-#: Set on a trial whose design was evaluated before in this study (its result is that one's):
-#: the project's sampler counts such trials among the bad ones only (search/_sampler.py).
-ATTR_DUPLICATE = "duplicate"
-ATTR_TARGET = "target_"  #: prefix of the per-target attributes: target_1, target_2, ...
+# The user attributes each trial carries (read back by results and recording: imported from here).
+from ._attrs import ATTR_DESIGN, ATTR_DUPLICATE, ATTR_EVAL_SECONDS, ATTR_PROPOSAL, ATTR_RESULT, ATTR_TARGET  # noqa: F401
 
 #: "tpe" the project's search (TPE over the grammar with fits reused, CasADi refining base and
 #: lengths, one storage write a trial); "tpe-plain" the search before issue 12 (multivariate
