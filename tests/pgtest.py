@@ -52,6 +52,7 @@ class Server:
     data: Path
     bindir: Path
     user: str | None  # the OS user the server runs as (None: this process's user)
+    options: str = ""  # the server options it was started with (port, socket folder)
 
     def url(self, database: str = "postgres", password: str = PASSWORD) -> str:
         return f"postgresql://postgres:{password}@127.0.0.1:{self.port}/{database}"
@@ -65,8 +66,18 @@ class Server:
             conn.execute(f'CREATE DATABASE "{name}"')
         return self.url(name)
 
-    def stop(self) -> None:
+    def halt(self) -> None:
+        """Stop the server at once (as a crash or a lost network would), keeping its data."""
         _run(self.user, [str(self.bindir / "pg_ctl"), "-D", str(self.data), "-m", "immediate", "stop"], check=False)
+
+    def restart(self) -> None:
+        """Start a halted server again on the same port, with the same data; returns once it answers."""
+        _run(self.user, [str(self.bindir / "pg_ctl"), "-D", str(self.data), "-o", self.options, "-l",
+                         str(self.data.parent / "log"), "-w", "start"])
+        _wait(self)
+
+    def stop(self) -> None:
+        self.halt()
         shutil.rmtree(self.data.parent, ignore_errors=True)
 
 
@@ -97,7 +108,7 @@ def start() -> Server:
     port = _free_port()
     options = f"-c listen_addresses=127.0.0.1 -c port={port} -c unix_socket_directories={root} -c fsync=off"
     _run(user, [str(bindir / "pg_ctl"), "-D", str(data), "-o", options, "-l", str(root / "log"), "-w", "start"])
-    server = Server(port, data, bindir, user)
+    server = Server(port, data, bindir, user, options)
     _wait(server)
     return server
 

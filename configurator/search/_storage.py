@@ -2,8 +2,10 @@
 
 Everything here is about surviving: a journal lock that a killed process cannot leave behind
 (``flock`` is released by the kernel with the process), a journal whose last line was cut
-(dropped with a warning), a PostgreSQL schema created by two hosts at once (under an advisory
-lock), connection problems as one line, and RUNNING trials whose process is gone.
+(dropped with a warning), a journal line that does not parse (one line naming it; the journal
+is left as it is), a journal read without writing a byte (``report`` on a read-only folder), a
+PostgreSQL schema created by two hosts at once (under an advisory lock), connection problems
+and a connection lost mid-run as one line, and RUNNING trials whose process is gone.
 """
 
 from __future__ import annotations
@@ -21,9 +23,9 @@ from typing import Callable, ContextManager, Iterator
 
 import optuna
 
-from .._errors import ConfiguratorError
+from .._errors import ConfiguratorError, RunFailed
 from .._files import JOURNAL_NAME, RUN_INFO_NAME
-from .._lock import lock, unlock
+from .._lock import lock, shared_lock, unlock
 from ._optuna import JournalFileLock, fail_trial, set_trial_system_attr
 
 #: RDB heartbeats [s]: a trial on another host whose process stops beating for GRACE_S is failed.
@@ -39,6 +41,11 @@ _PG_LOCK_KEY = 0x636F6E666967
 
 class StorageError(ConfiguratorError):
     """The study's storage cannot be opened: the message is one line naming the storage."""
+
+
+class JournalUnreadable(RunFailed):
+    """A journal line does not parse (exit status 1): the message names the journal, the line
+    and what to do; the journal is left as it is."""
 
 
 class FlockJournalLock(JournalFileLock):
@@ -76,14 +83,18 @@ _LOCKS: "weakref.WeakKeyDictionary[optuna.storages.BaseStorage, Callable[[], Con
     weakref.WeakKeyDictionary())
 
 
-def open_storage(run_dir: Path, url: str | None) -> optuna.storages.BaseStorage:
+def open_storage(run_dir: Path, url: str | None, read_only: bool = False) -> optuna.storages.BaseStorage:
     """The run's storage: ``url`` (an Optuna RDB URL) or the journal file in ``run_dir``.
 
-    Raises :class:`StorageError` (one line) when the database cannot be reached or used.
+    ``read_only``: the journal is read without creating, repairing, locking for writing or
+    appending anything (for ``report`` and :func:`configurator.open_run`; a write raises).
+    Raises :class:`StorageError` (one line) when the database cannot be reached or used, or
+    there is no journal to read; :class:`JournalUnreadable` when a journal line does not parse.
     """
     if url:
         return _open_rdb(url)
-    return _open_journal(run_dir / JOURNAL_NAME)
+    path = run_dir / JOURNAL_NAME
+    return _read_journal(path) if read_only else _open_journal(path)
 
 
 def study_lock(storage: optuna.storages.BaseStorage) -> ContextManager[None]:
@@ -100,9 +111,57 @@ def _open_journal(path: Path) -> optuna.storages.BaseStorage:
     lock = FlockJournalLock(f"{path}.flock")
     with _hold(lock):
         repair_journal(path)
-    storage = optuna.storages.JournalStorage(JournalFileBackend(str(path), lock_obj=lock))
+        storage = _replayed(path, lambda: optuna.storages.JournalStorage(JournalFileBackend(str(path), lock_obj=lock)))
     _LOCKS[storage] = lambda: _hold(lock)
     return storage
+
+
+class _NoWrites(JournalFileLock):
+    """The lock of a journal opened read-only: any append is refused before a byte is written."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+
+    def acquire(self) -> bool:
+        raise ConfiguratorError(f"{self.path}: opened to read only; nothing may be written to it")
+
+    def release(self) -> None:
+        pass
+
+
+def _read_journal(path: Path) -> optuna.storages.BaseStorage:
+    from optuna.storages.journal import JournalFileBackend
+
+    if not path.is_file():
+        raise StorageError(f"{path.parent}: no study there (no {path.name}; run configurator solve first)")
+    # Under the writers' lock, shared: no append or repair is under way while the journal is
+    # replayed. Optuna's reader skips a last line still being written anyway.
+    with shared_lock(f"{path}.flock"):
+        return _replayed(path, lambda: optuna.storages.JournalStorage(JournalFileBackend(str(path),
+                                                                                           lock_obj=_NoWrites(path))))
+
+
+def _replayed(path: Path, make: Callable[[], optuna.storages.BaseStorage]) -> optuna.storages.BaseStorage:
+    """``make()`` (which replays the journal), a line that does not parse as one line."""
+    try:
+        return make()
+    except ValueError:  # json.JSONDecodeError, or Optuna's "Invalid log format." for a line without its end
+        raise _unreadable(path) from None
+
+
+def _unreadable(path: Path) -> JournalUnreadable:
+    number, why = 0, "it does not parse"
+    with open(path, "rb") as f:
+        for number, line in enumerate(f, start=1):
+            try:
+                json.loads(line)
+            except ValueError as exc:
+                detail = f"{exc.msg} at column {exc.colno}" if isinstance(exc, json.JSONDecodeError) else str(exc)
+                why = detail if line.endswith(b"\n") else "it has no line end"
+                break
+    return JournalUnreadable(
+        f"{path}: line {number} is not a journal record ({why}; the journal is left as it is): restore the "
+        "file from a backup, or start again with --new (which keeps it aside) or another --out")
 
 
 def _clear_symlink_lock(path: Path) -> None:
@@ -125,7 +184,9 @@ def _hold(lock: JournalFileLock) -> Iterator[None]:
 
 
 def repair_journal(path: Path) -> bool:
-    """Drop a cut last line (power loss, full disk) with a warning; True when one was dropped.
+    """Drop a cut last line (power loss, full disk: no line end) with a warning; True when one
+    was dropped. A last line with its end that does not parse is not a cut write: it raises
+    :class:`JournalUnreadable` and the journal is left as it is.
 
     Call with the journal lock held: a writer's line is complete whenever the lock is free.
     """
@@ -146,7 +207,7 @@ def repair_journal(path: Path) -> bool:
                 json.loads(last)
                 return False
             except ValueError:
-                pass
+                raise _unreadable(path) from None
         f.truncate(tail_start + cut)
     warnings.warn(f"{path}: dropped its last line, which was cut ({len(last)} bytes; a write was interrupted)",
                   RuntimeWarning, stacklevel=2)
@@ -208,6 +269,27 @@ def _open_rdb(url: str) -> optuna.storages.BaseStorage:
         engine.dispose()
     _LOCKS[storage] = lock
     return storage
+
+
+def lost_connection(exc: BaseException, url: str | None) -> RunFailed | None:
+    """The one-line error for ``exc`` when it is a lost database connection (the server stopped,
+    the network went away), else None."""
+    if not url or isinstance(exc, ConfiguratorError):  # ours say what happened already (e.g. at opening)
+        return None
+    from sqlalchemy import exc as sa_exc
+
+    seen: set[int] = set()
+    cause: BaseException | None = exc
+    while cause is not None and id(cause) not in seen:
+        seen.add(id(cause))
+        if isinstance(cause, (sa_exc.OperationalError, sa_exc.InterfaceError)) or (
+                isinstance(cause, sa_exc.DBAPIError) and cause.connection_invalidated):
+            return RunFailed(f"lost the connection to the database {describe_url(url)} ({_one_line(cause)}); the "
+                             "finished trials are in the study; resume with the same configurator solve command "
+                             "once the database is reachable")
+        cause = cause.__cause__ if cause.__cause__ is not None else (
+            None if cause.__suppress_context__ else cause.__context__)
+    return None
 
 
 def _one_line(exc: BaseException) -> str:

@@ -32,8 +32,8 @@ from ..task._task import Task
 from ._fingerprint import ATTR_FINGERPRINT, FingerprintMismatch, changes, check_fingerprint, run_fingerprint
 from ._optuna import study_id, trial_id
 from ._reference import check_evaluation
-from ._storage import (describe_url, fail_stale_trials, folder_study, mark_owner, open_storage, study_lock,
-                       study_names)
+from ._storage import (describe_url, fail_stale_trials, folder_study, lost_connection, mark_owner, open_storage,
+                       study_lock, study_names)
 
 #: Seeds the samplers take: numpy's RandomState accepts 0 .. 2**32 - 1.
 SEED_LIMIT = 2**32
@@ -80,12 +80,13 @@ def create_study(task: Task, storage: optuna.storages.BaseStorage,
 
 
 def load_study(task: Task, run_dir: Path, url: str | None = None) -> optuna.Study:
-    """The run's existing study, its evaluation checked (search/_reference.py).
+    """The run's existing study, read only (nothing in the run folder is written), its
+    evaluation checked (search/_reference.py).
 
     Raises ConfiguratorError when there is none, :class:`EvaluationChanged` when the current
     code evaluates its first trials differently.
     """
-    storage = open_storage(run_dir, url)
+    storage = open_storage(run_dir, url, read_only=True)
     try:
         study = optuna.load_study(study_name=task.name, storage=storage, sampler=optuna.samplers.RandomSampler())
     except KeyError:
@@ -194,7 +195,9 @@ def _worker(task: Task, run_dir: Path, settings: SearchSettings, seed: int, tria
         optimize(task, open_storage(run_dir, settings.storage), settings.sampler or task.sampler, seed, trials,
                  [report])
     except BaseException as exc:  # noqa: BLE001 - every failure goes to the main process, then exit 1
-        events.put(("error", f"{type(exc).__name__}: {exc}".splitlines()[0], traceback.format_exc()))
+        lost = lost_connection(exc, settings.storage)
+        line = str(lost) if lost is not None else f"{type(exc).__name__}: {exc}".splitlines()[0]
+        events.put(("error", line, traceback.format_exc()))
         events.close()
         events.join_thread()
         os._exit(1)
@@ -214,6 +217,12 @@ def run_search(task: Task, run_dir: Path, settings: SearchSettings = SearchSetti
     optuna.logging.set_verbosity(optuna.logging.ERROR)  # no INFO line per trial; the caller's level back after
     try:
         return _run_search(task, run_dir, settings, list(callbacks or []), stop)
+    except Exception as exc:
+        lost = lost_connection(exc, settings.storage)
+        if lost is None:
+            raise
+        lost.detail = traceback.format_exc()  # for --debug
+        raise lost from exc
     finally:
         optuna.logging.set_verbosity(level)
 

@@ -10,6 +10,7 @@ import os
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -158,3 +159,40 @@ def test_a_renamed_task_in_a_folder_of_a_database_study_is_refused(server: pgtes
     assert main(["solve", str(renamed), *flags, "--new"]) == 0
     names = {s.study_name for s in optuna.get_all_study_summaries(open_storage(Path("."), url))}
     assert "pg" not in names and "pg2" in names and any(n.startswith("pg-") for n in names), names
+
+
+def test_a_connection_lost_mid_run_is_one_line_and_the_run_resumes() -> None:
+    own = pgtest.start()  # a server of this test's own: it is halted mid-run
+    try:
+        url = own.fresh_database()
+        work = Path(tempfile.mkdtemp(prefix="configurator-lost-"))
+        task = _task(work)
+        out = work / "out"
+        proc = subprocess.Popen([sys.executable, "-m", "configurator", "solve", str(task), "--storage", url, "--out",
+                                 str(out), "--quiet", "--no-recording", "--trials", "5000"], cwd=ROOT,
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        try:
+            deadline = time.monotonic() + 120
+            while time.monotonic() < deadline and sum(t.state.is_finished() for t in _trials(url)) < 5:
+                time.sleep(0.3)
+            own.halt()
+            _, err = proc.communicate(timeout=120)
+        finally:
+            proc.kill()
+            proc.wait()
+        assert proc.returncode == 1, err
+        assert err.count("\n") == 1, err
+        shown = url.replace(pgtest.PASSWORD, "***")
+        assert err.startswith(f"configurator: the search stopped: lost the connection to the database {shown} ("), err
+        assert ("; the finished trials are in the study; resume with the same configurator solve command once the "
+                "database is reachable") in err, err
+        assert pgtest.PASSWORD not in err
+        # The database back: the trials finished before the loss are there, and the run resumes.
+        own.restart()
+        done = [t for t in _trials(url) if t.state == optuna.trial.TrialState.COMPLETE]
+        assert len(done) >= 5
+        assert main(["solve", str(task), "--storage", url, "--out", str(out), "--quiet", "--no-recording",
+                     "--trials", "2"]) == 0
+        assert len([t for t in _trials(url) if t.state == optuna.trial.TrialState.COMPLETE]) == len(done) + 2
+    finally:
+        own.stop()

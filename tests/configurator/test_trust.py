@@ -7,6 +7,8 @@ from __future__ import annotations
 import json
 import os
 import re
+import shlex
+import shutil
 import signal
 import socket
 import subprocess
@@ -371,3 +373,95 @@ def test_a_run_folder_holds_one_study_a_renamed_task_is_refused(tmp_path: Path, 
     (aside,) = out.glob("study-*.journal")
     assert aside.read_bytes() == journal
     assert json.loads((out / "run.json").read_text())["study"] == "other"
+
+
+# Storage failures: one line naming the file and what to do, the journal untouched.
+
+def _tree(folder: Path) -> dict[str, tuple[int, bytes | str]]:
+    """Every entry below ``folder``: its modification time and content (or link target)."""
+    out = {}
+    for p in sorted(folder.rglob("*")):
+        st = p.lstat()
+        body = os.readlink(p) if p.is_symlink() else (p.read_bytes() if p.is_file() else "")
+        out[str(p.relative_to(folder))] = (st.st_mtime_ns, body)
+    return out
+
+
+def test_a_corrupted_journal_line_is_one_line_and_the_journal_stays(tmp_path: Path,
+                                                                    capsys: pytest.CaptureFixture) -> None:
+    out = tmp_path / "run"
+    task = _task(tmp_path, trials=4)
+    assert main(["solve", str(task), "--out", str(out), "--quiet", "--no-recording"]) == 0
+    journal = out / "study.journal"
+    lines = journal.read_bytes().splitlines(keepends=True)
+    good = lines[3]
+    lines[3] = good[:10] + b"\x00garbage" + good[18:]
+    journal.write_bytes(b"".join(lines))
+    before = _tree(out)
+    capsys.readouterr()
+    line = (f"{journal}: line 4 is not a journal record (")
+    todo = ("; the journal is left as it is): restore the file from a backup, or start again with --new (which "
+            "keeps it aside) or another --out")
+    assert main(["report", str(out), "--quiet", "--no-recording"]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith(f"configurator: {line}") and todo in err, err
+    assert main(["solve", str(task), "--out", str(out), "--quiet", "--no-recording"]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and line in err and todo in err, err
+    # verify reads pareto.json and the URDFs, not the journal: it is not stopped by it.
+    assert main(["verify", str(out)]) in (0, 1)
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and err.count("\n") <= 1
+    assert _tree(out) == before
+    # A last line with its end that does not parse is no cut write: refused too, not dropped.
+    lines[3] = good
+    journal.write_bytes(b"".join(lines[:-1]) + b"{not json}\n")
+    kept = journal.read_bytes()
+    assert main(["solve", str(task), "--out", str(out), "--quiet", "--no-recording"]) == 1
+    assert f"line {len(lines)} is not a journal record (" in capsys.readouterr().err
+    assert journal.read_bytes() == kept
+
+
+def test_reading_a_run_writes_nothing(tmp_path: Path) -> None:
+    import configurator as cf
+
+    out = tmp_path / "run"
+    task = _task(tmp_path, trials=4)
+    assert main(["solve", str(task), "--out", str(out), "--quiet", "--no-recording"]) == 0
+    (out / "study.journal.flock").unlink()  # nothing may create it either
+    before = _tree(out)
+    run = cf.open_run(out)
+    assert len(run.trials()) == 4 and run.front()
+    assert _tree(out) == before
+
+
+def _read_only_view(source: Path, view: Path, command: str) -> subprocess.CompletedProcess:
+    """Run ``command`` (sh) where ``view`` is ``source`` mounted read-only: in a mount namespace of
+    its own (as root; else in a user namespace too), so the mount ends with the process."""
+    view.mkdir()
+    script = f"mount --bind {source} {view} && mount -o remount,ro,bind {view} && {command}"
+    unshare = ["unshare", "-m"] if os.geteuid() == 0 else ["unshare", "-rm"]
+    return subprocess.run([*unshare, "sh", "-c", script], cwd=ROOT, capture_output=True, text=True, timeout=300)
+
+
+def test_report_and_verify_read_a_read_only_run_folder(tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    task = _task(tmp_path, trials=4)
+    assert main(["solve", str(task), "--out", str(out), "--quiet", "--no-recording"]) == 0
+    before = _tree(out)
+    view = tmp_path / "view"
+    probe = _read_only_view(out, view, f"touch {view}/x")
+    if probe.returncode != 0 and "Read-only file system" not in probe.stderr:
+        pytest.skip(f"no read-only bind mount here ({probe.stderr.strip()}); test_reading_a_run_writes_nothing covers it")
+    shutil.rmtree(view)
+    py = shlex.quote(sys.executable)
+    reads = (f"import configurator as cf; r = cf.open_run({str(view)!r}); "
+             "print(len(r.trials()), len(r.front()))")
+    proc = _read_only_view(out, view, f"{py} -c {shlex.quote(reads)} && {py} -m configurator verify {view} && "
+                                      f"{py} -m configurator report {view} --quiet --no-recording")
+    lines = proc.stdout.splitlines()
+    assert lines[0].split()[0] == "4" and "all agree" in lines[1], (proc.stdout, proc.stderr)
+    # report reads the study, then cannot write its outputs: one line, exit 1.
+    assert proc.returncode == 1 and proc.stderr.count("\n") == 1, proc.stderr
+    assert proc.stderr.startswith(f"configurator: {view}: cannot write the outputs (Read-only file system: ")
+    assert _tree(out) == before
