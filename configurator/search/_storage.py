@@ -2,8 +2,10 @@
 
 Everything here is about surviving: a journal lock that a killed process cannot leave behind
 (``flock`` is released by the kernel with the process), a journal whose last line was cut
-(dropped with a warning), a PostgreSQL schema created by two hosts at once (under an advisory
-lock), connection problems as one line, and RUNNING trials whose process is gone.
+(dropped with a warning), a journal line that does not parse (one line naming it; the journal
+is left as it is), a journal read without writing a byte (``report`` on a read-only folder), a
+PostgreSQL schema created by two hosts at once (under an advisory lock), connection problems
+and a connection lost mid-run as one line, and RUNNING trials whose process is gone.
 """
 
 from __future__ import annotations
@@ -20,11 +22,11 @@ from pathlib import Path
 from typing import Callable, ContextManager, Iterator
 
 import optuna
-from optuna.storages.journal._file import BaseJournalFileLock  # the documented base of lock_obj, not re-exported
 
-from .._errors import ConfiguratorError
-from .._files import JOURNAL_NAME
-from .._lock import lock, unlock
+from .._errors import ConfiguratorError, RunFailed
+from .._files import JOURNAL_NAME, RUN_INFO_NAME
+from .._lock import lock, shared_lock, unlock
+from ._optuna import JournalFileLock, fail_trial, set_trial_system_attr
 
 #: RDB heartbeats [s]: a trial on another host whose process stops beating for GRACE_S is failed.
 HEARTBEAT_S, GRACE_S = 10, 30
@@ -41,7 +43,12 @@ class StorageError(ConfiguratorError):
     """The study's storage cannot be opened: the message is one line naming the storage."""
 
 
-class FlockJournalLock(BaseJournalFileLock):
+class JournalUnreadable(RunFailed):
+    """A journal line does not parse (exit status 1): the message names the journal, the line
+    and what to do; the journal is left as it is."""
+
+
+class FlockJournalLock(JournalFileLock):
     """The journal's write lock as ``flock`` on a side file: never stale, a dead process holds nothing.
 
     Re-entrant within a process, so a read-modify-write of a study attribute can hold it around
@@ -76,14 +83,18 @@ _LOCKS: "weakref.WeakKeyDictionary[optuna.storages.BaseStorage, Callable[[], Con
     weakref.WeakKeyDictionary())
 
 
-def open_storage(run_dir: Path, url: str | None) -> optuna.storages.BaseStorage:
+def open_storage(run_dir: Path, url: str | None, read_only: bool = False) -> optuna.storages.BaseStorage:
     """The run's storage: ``url`` (an Optuna RDB URL) or the journal file in ``run_dir``.
 
-    Raises :class:`StorageError` (one line) when the database cannot be reached or used.
+    ``read_only``: the journal is read without creating, repairing, locking for writing or
+    appending anything (for ``report`` and :func:`configurator.open_run`; a write raises).
+    Raises :class:`StorageError` (one line) when the database cannot be reached or used, or
+    there is no journal to read; :class:`JournalUnreadable` when a journal line does not parse.
     """
     if url:
         return _open_rdb(url)
-    return _open_journal(run_dir / JOURNAL_NAME)
+    path = run_dir / JOURNAL_NAME
+    return _read_journal(path) if read_only else _open_journal(path)
 
 
 def study_lock(storage: optuna.storages.BaseStorage) -> ContextManager[None]:
@@ -100,9 +111,57 @@ def _open_journal(path: Path) -> optuna.storages.BaseStorage:
     lock = FlockJournalLock(f"{path}.flock")
     with _hold(lock):
         repair_journal(path)
-    storage = optuna.storages.JournalStorage(JournalFileBackend(str(path), lock_obj=lock))
+        storage = _replayed(path, lambda: optuna.storages.JournalStorage(JournalFileBackend(str(path), lock_obj=lock)))
     _LOCKS[storage] = lambda: _hold(lock)
     return storage
+
+
+class _NoWrites(JournalFileLock):
+    """The lock of a journal opened read-only: any append is refused before a byte is written."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+
+    def acquire(self) -> bool:
+        raise ConfiguratorError(f"{self.path}: opened to read only; nothing may be written to it")
+
+    def release(self) -> None:
+        pass
+
+
+def _read_journal(path: Path) -> optuna.storages.BaseStorage:
+    from optuna.storages.journal import JournalFileBackend
+
+    if not path.is_file():
+        raise StorageError(f"{path.parent}: no study there (no {path.name}; run configurator solve first)")
+    # Under the writers' lock, shared: no append or repair is under way while the journal is
+    # replayed. Optuna's reader skips a last line still being written anyway.
+    with shared_lock(f"{path}.flock"):
+        return _replayed(path, lambda: optuna.storages.JournalStorage(JournalFileBackend(str(path),
+                                                                                           lock_obj=_NoWrites(path))))
+
+
+def _replayed(path: Path, make: Callable[[], optuna.storages.BaseStorage]) -> optuna.storages.BaseStorage:
+    """``make()`` (which replays the journal), a line that does not parse as one line."""
+    try:
+        return make()
+    except ValueError:  # json.JSONDecodeError, or Optuna's "Invalid log format." for a line without its end
+        raise _unreadable(path) from None
+
+
+def _unreadable(path: Path) -> JournalUnreadable:
+    number, why = 0, "it does not parse"
+    with open(path, "rb") as f:
+        for number, line in enumerate(f, start=1):
+            try:
+                json.loads(line)
+            except ValueError as exc:
+                detail = f"{exc.msg} at column {exc.colno}" if isinstance(exc, json.JSONDecodeError) else str(exc)
+                why = detail if line.endswith(b"\n") else "it has no line end"
+                break
+    return JournalUnreadable(
+        f"{path}: line {number} is not a journal record ({why}; the journal is left as it is): restore the "
+        "file from a backup, or start again with --new (which keeps it aside) or another --out")
 
 
 def _clear_symlink_lock(path: Path) -> None:
@@ -116,7 +175,7 @@ def _clear_symlink_lock(path: Path) -> None:
 
 
 @contextlib.contextmanager
-def _hold(lock: BaseJournalFileLock) -> Iterator[None]:
+def _hold(lock: JournalFileLock) -> Iterator[None]:
     lock.acquire()
     try:
         yield
@@ -125,7 +184,9 @@ def _hold(lock: BaseJournalFileLock) -> Iterator[None]:
 
 
 def repair_journal(path: Path) -> bool:
-    """Drop a cut last line (power loss, full disk) with a warning; True when one was dropped.
+    """Drop a cut last line (power loss, full disk: no line end) with a warning; True when one
+    was dropped. A last line with its end that does not parse is not a cut write: it raises
+    :class:`JournalUnreadable` and the journal is left as it is.
 
     Call with the journal lock held: a writer's line is complete whenever the lock is free.
     """
@@ -146,7 +207,7 @@ def repair_journal(path: Path) -> bool:
                 json.loads(last)
                 return False
             except ValueError:
-                pass
+                raise _unreadable(path) from None
         f.truncate(tail_start + cut)
     warnings.warn(f"{path}: dropped its last line, which was cut ({len(last)} bytes; a write was interrupted)",
                   RuntimeWarning, stacklevel=2)
@@ -210,6 +271,27 @@ def _open_rdb(url: str) -> optuna.storages.BaseStorage:
     return storage
 
 
+def lost_connection(exc: BaseException, url: str | None) -> RunFailed | None:
+    """The one-line error for ``exc`` when it is a lost database connection (the server stopped,
+    the network went away), else None."""
+    if not url or isinstance(exc, ConfiguratorError):  # ours say what happened already (e.g. at opening)
+        return None
+    from sqlalchemy import exc as sa_exc
+
+    seen: set[int] = set()
+    cause: BaseException | None = exc
+    while cause is not None and id(cause) not in seen:
+        seen.add(id(cause))
+        if isinstance(cause, (sa_exc.OperationalError, sa_exc.InterfaceError)) or (
+                isinstance(cause, sa_exc.DBAPIError) and cause.connection_invalidated):
+            return RunFailed(f"lost the connection to the database {describe_url(url)} ({_one_line(cause)}); the "
+                             "finished trials are in the study; resume with the same configurator solve command "
+                             "once the database is reachable")
+        cause = cause.__cause__ if cause.__cause__ is not None else (
+            None if cause.__suppress_context__ else cause.__context__)
+    return None
+
+
 def _one_line(exc: BaseException) -> str:
     """A database error as one line: the driver's own message, without SQLAlchemy's background link."""
     cause = getattr(exc, "orig", None) or exc.__cause__ or exc
@@ -220,7 +302,7 @@ def _one_line(exc: BaseException) -> str:
 
 def mark_owner(trial: optuna.Trial) -> None:
     """Record which host and process runs ``trial``, so a resume can tell a dead trial from a live one."""
-    trial.storage.set_trial_system_attr(trial._trial_id, ATTR_OWNER, [socket.gethostname(), os.getpid()])
+    set_trial_system_attr(trial, ATTR_OWNER, [socket.gethostname(), os.getpid()])
 
 
 def fail_stale_trials(study: optuna.Study) -> list[int]:
@@ -242,7 +324,7 @@ def fail_stale_trials(study: optuna.Study) -> list[int]:
             stale = owner[0] == host and (owner[1] == os.getpid() or not pid_alive(int(owner[1])))
         if stale:
             try:
-                study._storage.set_trial_state_values(t._trial_id, optuna.trial.TrialState.FAIL)
+                fail_trial(study, t)
             except RuntimeError:  # finished meanwhile: it was not stale after all
                 continue
             failed.append(t.number)
@@ -265,10 +347,24 @@ def pid_alive(pid: int) -> bool:
 
 
 
+def study_names(storage: optuna.storages.BaseStorage) -> set[str]:
+    """The names of the studies in a storage."""
+    return {s.study_name for s in optuna.get_all_study_summaries(storage, include_best_trial=False)}
+
+
+def folder_study(run_dir: Path) -> str | None:
+    """The study the run folder's outputs were made from (its run.json), None before any output."""
+    try:
+        return json.loads((run_dir / RUN_INFO_NAME).read_text()).get("study")
+    except (OSError, ValueError, AttributeError):
+        return None
+
+
 def move_study_aside(run_dir: Path, url: str | None, name: str) -> str | None:
-    """Keep the study named ``name`` under another name so a new run starts empty; returns where
+    """Keep the run folder's study under another name so a new run starts empty; returns where
     it went (None when there was no study). A journal is renamed in its folder; a database
-    study is copied to ``<name>-<UTC time>`` and the original deleted."""
+    study (``name``, or the one the folder's outputs came from when the task was renamed) is
+    copied to ``<its name>-<UTC time>`` and the original deleted."""
     stamp = datetime.datetime.now(datetime.timezone.utc).strftime("%Y%m%dT%H%M%S")
     if url is None:
         journal = run_dir / JOURNAL_NAME
@@ -278,8 +374,12 @@ def move_study_aside(run_dir: Path, url: str | None, name: str) -> str | None:
         os.rename(journal, aside)
         return str(aside)
     storage = open_storage(run_dir, url)
-    if name not in {s.study_name for s in optuna.get_all_study_summaries(storage, include_best_trial=False)}:
-        return None
-    optuna.copy_study(from_study_name=name, from_storage=storage, to_storage=storage, to_study_name=f"{name}-{stamp}")
-    optuna.delete_study(study_name=name, storage=storage)
-    return f"study {name}-{stamp} in {describe_url(url)}"
+    present = study_names(storage)
+    moved = []
+    for old in dict.fromkeys((name, folder_study(run_dir))):
+        if old in present:
+            optuna.copy_study(from_study_name=old, from_storage=storage, to_storage=storage,
+                              to_study_name=f"{old}-{stamp}")
+            optuna.delete_study(study_name=old, storage=storage)
+            moved.append(f"study {old}-{stamp}")
+    return f"{' and '.join(moved)} in {describe_url(url)}" if moved else None

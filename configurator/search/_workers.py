@@ -29,8 +29,11 @@ import optuna
 
 from .._errors import ConfiguratorError, RunFailed
 from ..task._task import Task
-from ._fingerprint import ATTR_FINGERPRINT, check_fingerprint, run_fingerprint
-from ._storage import fail_stale_trials, mark_owner, open_storage, study_lock
+from ._fingerprint import ATTR_FINGERPRINT, FingerprintMismatch, changes, check_fingerprint, run_fingerprint
+from ._optuna import study_id, trial_id
+from ._reference import check_evaluation
+from ._storage import (describe_url, fail_stale_trials, folder_study, lost_connection, mark_owner, open_storage,
+                       study_lock, study_names)
 
 #: Seeds the samplers take: numpy's RandomState accepts 0 .. 2**32 - 1.
 SEED_LIMIT = 2**32
@@ -77,12 +80,42 @@ def create_study(task: Task, storage: optuna.storages.BaseStorage,
 
 
 def load_study(task: Task, run_dir: Path, url: str | None = None) -> optuna.Study:
-    """The run's existing study (raises ConfiguratorError when there is none)."""
-    storage = open_storage(run_dir, url)
+    """The run's existing study, read only (nothing in the run folder is written), its
+    evaluation checked (search/_reference.py).
+
+    Raises ConfiguratorError when there is none, :class:`EvaluationChanged` when the current
+    code evaluates its first trials differently.
+    """
+    storage = open_storage(run_dir, url, read_only=True)
     try:
-        return optuna.load_study(study_name=task.name, storage=storage, sampler=optuna.samplers.RandomSampler())
+        study = optuna.load_study(study_name=task.name, storage=storage, sampler=optuna.samplers.RandomSampler())
     except KeyError:
         raise ConfiguratorError(f"{run_dir}: no study named {task.name!r} (run `configurator solve` first)") from None
+    check_evaluation(task, study.get_trials(deepcopy=False), str(run_dir) if url is None else describe_url(url))
+    return study
+
+
+def check_one_study(task: Task, storage: optuna.storages.BaseStorage, run_dir: Path, journal: bool,
+                    where: str) -> None:
+    """A run folder holds one study: refuse a task of another name, as a changed task.
+
+    The folder's study is every study of its journal, or, in a database (which holds many), the
+    one its outputs were made from (run.json) while it still exists there.
+    """
+    present = study_names(storage)
+    if journal:
+        others = sorted(present - {task.name})
+    else:
+        recorded = folder_study(run_dir)
+        others = [recorded] if recorded is not None and recorded != task.name and recorded in present else []
+    if not others:
+        return
+    old = others[0]
+    recorded = storage.get_study_system_attrs(storage.get_study_id_from_name(old)).get(ATTR_FINGERPRINT)
+    changed = [f"the name ({old!r} -> {task.name!r})"] + (changes(recorded, run_fingerprint(task)) if recorded else [])
+    raise FingerprintMismatch(
+        f"{where}: the study there was made for another problem ({', '.join(changed)} changed; a run folder "
+        "holds one study); start a new run with another --out, or pass --new to move the old study aside")
 
 
 def open_study(task: Task, storage: optuna.storages.BaseStorage, processes: int, where: str) -> list[int]:
@@ -93,14 +126,17 @@ def open_study(task: Task, storage: optuna.storages.BaseStorage, processes: int,
     current = run_fingerprint(task)
     with study_lock(storage):
         study = create_study(task, storage)
-        attrs = storage.get_study_system_attrs(study._study_id)
+        attrs = storage.get_study_system_attrs(study_id(study))
         recorded = attrs.get(ATTR_FINGERPRINT)
         if recorded is None and not study.get_trials(deepcopy=False):
-            storage.set_study_system_attr(study._study_id, ATTR_FINGERPRINT, current)
+            storage.set_study_system_attr(study_id(study), ATTR_FINGERPRINT, current)
         else:
             check_fingerprint(recorded, current, where)
-        first = int(attrs.get(ATTR_PROCESSES, 0))
-        storage.set_study_system_attr(study._study_id, ATTR_PROCESSES, first + processes)
+    # Outside the lock (evaluations take a while) and before any write: a refused study is untouched.
+    check_evaluation(task, study.get_trials(deepcopy=False), where)
+    with study_lock(storage):
+        first = int(storage.get_study_system_attrs(study_id(study)).get(ATTR_PROCESSES, 0))
+        storage.set_study_system_attr(study_id(study), ATTR_PROCESSES, first + processes)
     fail_stale_trials(study)
     return list(range(first, first + processes))
 
@@ -151,7 +187,7 @@ def _worker(task: Task, run_dir: Path, settings: SearchSettings, seed: int, tria
     optuna.logging.set_verbosity(optuna.logging.ERROR)
 
     def report(study: optuna.Study, trial: optuna.trial.FrozenTrial) -> None:
-        events.put(("trial", trial._trial_id))
+        events.put(("trial", trial_id(trial)))
         if stop.is_set() or os.getppid() != parent:
             study.stop()
 
@@ -159,7 +195,9 @@ def _worker(task: Task, run_dir: Path, settings: SearchSettings, seed: int, tria
         optimize(task, open_storage(run_dir, settings.storage), settings.sampler or task.sampler, seed, trials,
                  [report])
     except BaseException as exc:  # noqa: BLE001 - every failure goes to the main process, then exit 1
-        events.put(("error", f"{type(exc).__name__}: {exc}".splitlines()[0], traceback.format_exc()))
+        lost = lost_connection(exc, settings.storage)
+        line = str(lost) if lost is not None else f"{type(exc).__name__}: {exc}".splitlines()[0]
+        events.put(("error", line, traceback.format_exc()))
         events.close()
         events.join_thread()
         os._exit(1)
@@ -179,6 +217,12 @@ def run_search(task: Task, run_dir: Path, settings: SearchSettings = SearchSetti
     optuna.logging.set_verbosity(optuna.logging.ERROR)  # no INFO line per trial; the caller's level back after
     try:
         return _run_search(task, run_dir, settings, list(callbacks or []), stop)
+    except Exception as exc:
+        lost = lost_connection(exc, settings.storage)
+        if lost is None:
+            raise
+        lost.detail = traceback.format_exc()  # for --debug
+        raise lost from exc
     finally:
         optuna.logging.set_verbosity(level)
 
@@ -187,6 +231,7 @@ def _run_search(task: Task, run_dir: Path, settings: SearchSettings, callbacks: 
                 stop: StopFlag | None) -> optuna.Study:
     storage = open_storage(run_dir, settings.storage)
     workers = max(1, min(settings.workers, task.trials))
+    check_one_study(task, storage, run_dir, settings.storage is None, str(run_dir))
     numbers = open_study(task, storage, workers, str(run_dir) if settings.storage is None else "--storage")
     shares = [task.trials // workers + (k < task.trials % workers) for k in range(workers)]
     context = multiprocessing.get_context("spawn")

@@ -6,6 +6,9 @@ from __future__ import annotations
 
 import json
 import os
+import re
+import shlex
+import shutil
 import signal
 import socket
 import subprocess
@@ -17,6 +20,7 @@ import optuna
 import pytest
 
 from configurator.cli._cli import main
+from configurator.search._optuna import storage_of, study_id, trial_id
 from configurator.search._storage import ATTR_OWNER, fail_stale_trials, open_storage, repair_journal
 from configurator.search._workers import (ATTR_PROCESSES, SEED_LIMIT, SearchSettings, create_study, open_study,
                                           process_seed, run_search)
@@ -86,7 +90,7 @@ def test_process_numbers_never_repeat_and_seeds_stay_in_range(tmp_path: Path) ->
     storage = open_storage(tmp_path, None)
     assert open_study(task, storage, 1, "here") == [0]
     assert open_study(task, storage, 3, "here") == [1, 2, 3]
-    assert storage.get_study_system_attrs(create_study(task, storage)._study_id)[ATTR_PROCESSES] == 4
+    assert storage.get_study_system_attrs(study_id(create_study(task, storage)))[ATTR_PROCESSES] == 4
     seeds = {process_seed(SEED_LIMIT - 1, n) for n in range(1000)}
     assert len(seeds) == 1000 and all(0 <= s < SEED_LIMIT for s in seeds)
     assert process_seed(7, 0) == 7
@@ -104,9 +108,9 @@ def test_only_dead_processes_trials_are_failed(tmp_path: Path) -> None:
     for what, owner in owners.items():
         trials[what] = study.ask()
         if owner is not None:
-            study._storage.set_trial_system_attr(trials[what]._trial_id, ATTR_OWNER, owner)
+            storage_of(study).set_trial_system_attr(trial_id(trials[what]), ATTR_OWNER, owner)
     assert fail_stale_trials(study) == [trials["dead"].number]
-    states = {what: study._storage.get_trial(t._trial_id).state.name for what, t in trials.items()}
+    states = {what: storage_of(study).get_trial(trial_id(t)).state.name for what, t in trials.items()}
     assert states == {"live": "RUNNING", "dead": "FAIL", "other host": "RUNNING", "no owner": "RUNNING"}
 
 
@@ -240,3 +244,224 @@ def test_the_summary_says_when_no_design_reaches_any_target(tmp_path: Path, caps
     front = json.loads((tmp_path / "near" / "pareto.json").read_text())
     reached = any(t["error"] < 1e-3 for d in front["designs"] for t in d["targets"])
     assert ("No design reaches" in capsys.readouterr().out) == (not reached)
+
+
+# The evaluation check (search/_reference.py): a resume evaluates the study's first trials again.
+
+def test_an_unchanged_evaluation_resumes_after_checking_the_first_trials(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from configurator.search import _reference
+
+    out = tmp_path / "run"
+    task = _task(tmp_path, trials=6)
+    assert main(["solve", str(task), "--out", str(out), "--quiet", "--no-recording"]) == 0
+    checked = []
+    real = _reference.evaluate_design
+    monkeypatch.setattr(_reference, "evaluate_design", lambda *a, **k: checked.append(a[2]) or real(*a, **k))
+    assert main(["solve", str(task), "--out", str(out), "--quiet", "--no-recording", "--trials", "2"]) == 0
+    # The first three trials that evaluated a design of their own, and nothing else, were evaluated again.
+    own = _reference.reference_trials(_study(out).get_trials())
+    assert [t.number for t in own] == [0, 1, 2]
+    assert [d.to_json() for d in checked] == [t.user_attrs["design"] for t in own]
+    assert _states(_study(out)) == {"COMPLETE": 8}
+    # report and open_run check too, and accept it.
+    checked.clear()
+    assert main(["report", str(out), "--quiet", "--no-recording"]) == 0
+    assert len(checked) == 3
+
+
+def test_a_changed_evaluation_is_refused_on_resume_and_report(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                                               capsys: pytest.CaptureFixture) -> None:
+    import configurator as cf
+    from configurator.evaluation import _candidate
+
+    out = tmp_path / "run"
+    task = _task(tmp_path, trials=4)
+    assert main(["solve", str(task), "--out", str(out), "--quiet", "--no-recording"]) == 0
+    before = (out / "study.journal").read_bytes()
+    capsys.readouterr()
+    # The objectives kept to 1 mm / 1 mN m instead of 1e-9: the code computes other numbers now.
+    monkeypatch.setattr(_candidate, "OBJECTIVE_RESOLUTION", 1e-3)
+    # The first reference trial whose E_x moves by the rounding (an overlapping design's
+    # placeholder E_x is not rounded), by hand.
+    moved = next(t for t in _study(out).get_trials()
+                 if t.state.name == "COMPLETE" and t.user_attrs["result"]["violation"] == 0.0
+                 and abs(round(t.values[0], 3) - t.values[0]) > 1e-6 * t.values[0])
+    assert moved.number < 3
+    assert main(["solve", str(task), "--out", str(out), "--quiet", "--no-recording"]) == 2
+    err = capsys.readouterr().err
+    assert err == (f"configurator: {out}: the evaluation changed since this study was made (trial {moved.number}: "
+                   f"result.e_x was {moved.values[0]:.10g}, now {round(moved.values[0], 3):.10g}): "
+                   "--new or another --out\n")
+    assert (out / "study.journal").read_bytes() == before  # nothing written to the refused study
+    assert main(["report", str(out), "--quiet", "--no-recording"]) == 2
+    assert "the evaluation changed since this study was made" in capsys.readouterr().err
+    with pytest.raises(cf.ConfiguratorError, match="the evaluation changed"):
+        cf.open_run(out).trials()
+    # --new starts a study the current code made: accepted.
+    assert main(["solve", str(task), "--out", str(out), "--quiet", "--no-recording", "--new"]) == 0
+
+
+def test_a_changed_refinement_or_search_space_is_refused(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                                         capsys: pytest.CaptureFixture) -> None:
+    import dataclasses
+
+    from configurator.kinematics import _refine
+    from configurator.search import _space
+
+    out = tmp_path / "run"
+    task = _task(tmp_path, trials=3)
+    task.write_text(task.read_text().replace('sampler = "random"', 'sampler = "tpe"'))
+    assert main(["solve", str(task), "--out", str(out), "--quiet", "--no-recording"]) == 0
+    before = (out / "study.journal").read_bytes()
+    capsys.readouterr()
+
+    @dataclasses.dataclass(frozen=True)
+    class OneStep(_refine.RefineOptions):
+        iterations: int = 1
+
+    with monkeypatch.context() as m:  # the refinement stops after one step: other designs
+        m.setattr(_refine, "RefineOptions", OneStep)
+        assert main(["solve", str(task), "--out", str(out), "--quiet", "--no-recording"]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and re.search(r"\(trial [012]: design\.\S+ was \S+, now \S+ \(the refinement\)\)", err), err
+    with monkeypatch.context() as m:  # the torque weight's range changed: old trials' values still fit it
+        m.setattr(_space, "TORQUE_WEIGHT", (1e-6, 1e4))
+        assert main(["solve", str(task), "--out", str(out), "--quiet", "--no-recording"]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and "the search space changed (parameters torque_weight)" in err, err
+    assert (out / "study.journal").read_bytes() == before
+    assert main(["solve", str(task), "--out", str(out), "--quiet", "--no-recording", "--trials", "1"]) == 0
+
+
+def test_numbers_agree_within_a_millionth_and_the_rest_exactly() -> None:
+    from configurator.search._reference import first_difference
+
+    assert first_difference({"a": [1.0, 0.0, float("nan"), None, "x", True]},
+                            {"a": [1.0 + 0.9e-6, 0.9e-9, float("nan"), None, "x", True]}, "r") is None
+    assert first_difference([1.0], [1.0 + 1.1e-6], "r") == "r[0] was 1, now 1.0000011"
+    assert first_difference([0.0], [2e-9], "r") == "r[0] was 0, now 2e-09"
+    assert first_difference({"q": [1, 2]}, {"q": [1, 2, 3]}, "r") == "r.q (length) was 2, now 3"
+    assert first_difference({"ok": True}, {"ok": 1}, "r") == "r.ok was True, now 1"
+    assert first_difference({"reason": "a"}, {}, "r") == "r.reason was 'a', now missing"
+    assert first_difference([float("inf")], [1e308], "r") is not None
+
+
+def test_a_run_folder_holds_one_study_a_renamed_task_is_refused(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    out = tmp_path / "run"
+    task = _task(tmp_path, trials=3)
+    assert main(["solve", str(task), "--out", str(out), "--quiet", "--no-recording"]) == 0
+    journal, front = (out / "study.journal").read_bytes(), (out / "pareto.json").read_bytes()
+    capsys.readouterr()
+    renamed = tmp_path / "renamed.toml"
+    renamed.write_text(task.read_text().replace('name = "trust"', 'name = "other"'))
+    assert main(["solve", str(renamed), "--out", str(out), "--quiet", "--no-recording"]) == 2
+    err = capsys.readouterr().err
+    assert err == (f"configurator: {out}: the study there was made for another problem (the name ('trust' -> "
+                   "'other') changed; a run folder holds one study); start a new run with another --out, or pass "
+                   "--new to move the old study aside\n")
+    # Renamed and moved: both named.
+    moved = _task(tmp_path, trials=3, tx=0.25, name="moved")
+    moved.write_text(moved.read_text().replace('name = "trust"', 'name = "moved"'))
+    assert main(["solve", str(moved), "--out", str(out), "--quiet", "--no-recording"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "(the name ('trust' -> 'moved'), [[targets]] changed;" in err, err
+    assert (out / "study.journal").read_bytes() == journal and (out / "pareto.json").read_bytes() == front
+    assert {s.study_name for s in optuna.get_all_study_summaries(open_storage(out, None))} == {"trust"}
+    # --new keeps the old study aside and starts the renamed one.
+    assert main(["solve", str(renamed), "--out", str(out), "--quiet", "--no-recording", "--new"]) == 0
+    (aside,) = out.glob("study-*.journal")
+    assert aside.read_bytes() == journal
+    assert json.loads((out / "run.json").read_text())["study"] == "other"
+
+
+# Storage failures: one line naming the file and what to do, the journal untouched.
+
+def _tree(folder: Path) -> dict[str, tuple[int, bytes | str]]:
+    """Every entry below ``folder``: its modification time and content (or link target)."""
+    out = {}
+    for p in sorted(folder.rglob("*")):
+        st = p.lstat()
+        body = os.readlink(p) if p.is_symlink() else (p.read_bytes() if p.is_file() else "")
+        out[str(p.relative_to(folder))] = (st.st_mtime_ns, body)
+    return out
+
+
+def test_a_corrupted_journal_line_is_one_line_and_the_journal_stays(tmp_path: Path,
+                                                                    capsys: pytest.CaptureFixture) -> None:
+    out = tmp_path / "run"
+    task = _task(tmp_path, trials=4)
+    assert main(["solve", str(task), "--out", str(out), "--quiet", "--no-recording"]) == 0
+    journal = out / "study.journal"
+    lines = journal.read_bytes().splitlines(keepends=True)
+    good = lines[3]
+    lines[3] = good[:10] + b"\x00garbage" + good[18:]
+    journal.write_bytes(b"".join(lines))
+    before = _tree(out)
+    capsys.readouterr()
+    line = (f"{journal}: line 4 is not a journal record (")
+    todo = ("; the journal is left as it is): restore the file from a backup, or start again with --new (which "
+            "keeps it aside) or another --out")
+    assert main(["report", str(out), "--quiet", "--no-recording"]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith(f"configurator: {line}") and todo in err, err
+    assert main(["solve", str(task), "--out", str(out), "--quiet", "--no-recording"]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and line in err and todo in err, err
+    # verify reads pareto.json and the URDFs, not the journal: it is not stopped by it.
+    assert main(["verify", str(out)]) in (0, 1)
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and err.count("\n") <= 1
+    assert _tree(out) == before
+    # A last line with its end that does not parse is no cut write: refused too, not dropped.
+    lines[3] = good
+    journal.write_bytes(b"".join(lines[:-1]) + b"{not json}\n")
+    kept = journal.read_bytes()
+    assert main(["solve", str(task), "--out", str(out), "--quiet", "--no-recording"]) == 1
+    assert f"line {len(lines)} is not a journal record (" in capsys.readouterr().err
+    assert journal.read_bytes() == kept
+
+
+def test_reading_a_run_writes_nothing(tmp_path: Path) -> None:
+    import configurator as cf
+
+    out = tmp_path / "run"
+    task = _task(tmp_path, trials=4)
+    assert main(["solve", str(task), "--out", str(out), "--quiet", "--no-recording"]) == 0
+    (out / "study.journal.flock").unlink()  # nothing may create it either
+    before = _tree(out)
+    run = cf.open_run(out)
+    assert len(run.trials()) == 4 and run.front()
+    assert _tree(out) == before
+
+
+def _read_only_view(source: Path, view: Path, command: str) -> subprocess.CompletedProcess:
+    """Run ``command`` (sh) where ``view`` is ``source`` mounted read-only: in a mount namespace of
+    its own (as root; else in a user namespace too), so the mount ends with the process."""
+    view.mkdir()
+    script = f"mount --bind {source} {view} && mount -o remount,ro,bind {view} && {command}"
+    unshare = ["unshare", "-m"] if os.geteuid() == 0 else ["unshare", "-rm"]
+    return subprocess.run([*unshare, "sh", "-c", script], cwd=ROOT, capture_output=True, text=True, timeout=300)
+
+
+def test_report_and_verify_read_a_read_only_run_folder(tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    task = _task(tmp_path, trials=4)
+    assert main(["solve", str(task), "--out", str(out), "--quiet", "--no-recording"]) == 0
+    before = _tree(out)
+    view = tmp_path / "view"
+    probe = _read_only_view(out, view, f"touch {view}/x")
+    if probe.returncode != 0 and "Read-only file system" not in probe.stderr:
+        pytest.skip(f"no read-only bind mount here ({probe.stderr.strip()}); test_reading_a_run_writes_nothing covers it")
+    shutil.rmtree(view)
+    py = shlex.quote(sys.executable)
+    reads = (f"import configurator as cf; r = cf.open_run({str(view)!r}); "
+             "print(len(r.trials()), len(r.front()))")
+    proc = _read_only_view(out, view, f"{py} -c {shlex.quote(reads)} && {py} -m configurator verify {view} && "
+                                      f"{py} -m configurator report {view} --quiet --no-recording")
+    lines = proc.stdout.splitlines()
+    assert lines[0].split()[0] == "4" and "all agree" in lines[1], (proc.stdout, proc.stderr)
+    # report reads the study, then cannot write its outputs: one line, exit 1.
+    assert proc.returncode == 1 and proc.stderr.count("\n") == 1, proc.stderr
+    assert proc.stderr.startswith(f"configurator: {view}: cannot write the outputs (Read-only file system: ")
+    assert _tree(out) == before
