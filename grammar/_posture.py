@@ -243,4 +243,8 @@ class PostureCheck:
             pn, kn = p[need], k[need]
             value[need] = box_distances(self._size[f[kn]], W[pn, f[kn]], self._size[s[kn]], W[pn, s[kn]]) + allowed[need]
         np.minimum.at(best, p, value)
-        return best
+        # ``least`` is an upper bound of the minimum (some pair's distance bound or exact value).
+        # A pair whose bound it is may have been skipped above when its lower bound, the same
+        # number rounded the other way, came out a last digit above it (a distant obstacle
+        # straight above a point: both bounds exact): the minimum is then ``least`` itself.
+        return np.minimum(best, least)

@@ -15,7 +15,7 @@ import coal
 import numpy as np
 import pinocchio as pin
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from configurator.verify._urdf_parts import part_tree
@@ -63,11 +63,14 @@ def _coal_reference(a, chain, environment: Environment, Q: np.ndarray) -> tuple[
     return np.array(excess), np.array(clearance)
 
 
-@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=40)
 @given(catalog=st.sampled_from(["actuator_module", "general"]), seed=st.integers(0, 2**32 - 1),
        joints=st.integers(1, 5), surface=st.sampled_from([None, "base", -0.05]),
        obstacle=st.tuples(st.floats(-0.4, 0.4), st.floats(-0.4, 0.4), st.floats(0.0, 0.5), st.floats(0.05, 0.4),
                           st.floats(-180, 180)))
+# A box straight above a boxless base's stand-in point: both bounds of that pair are its exact
+# distance, rounded apart by a last digit; the clearance was inf instead of 0.35 m.
+@example(catalog="general", seed=629, joints=1, surface=None, obstacle=(0.0, 0.0, 0.5, 0.25, 1.0))
 def test_posture_check_agrees_with_coal_on_the_urdf(catalog, seed, joints, surface, obstacle) -> None:
     a = assembly(catalog, seed, joints, (0.0, 0.0, 0.0))
     chain = a.chain()

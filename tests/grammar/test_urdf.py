@@ -11,7 +11,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 import yourdfpy
-from hypothesis import HealthCheck, given, settings
+from hypothesis import example, given, settings
 
 from grammar import (
     VELOCITY_LIMIT,
@@ -92,7 +92,7 @@ def assert_same_tree(a: dict[str, tuple], b: dict[str, tuple]) -> None:
 
 
 design = design_strategies(0.0, 2.0)
-quick = settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+quick = settings(max_examples=30)
 
 
 @quick
@@ -118,10 +118,20 @@ def test_urdf_limits_are_the_chains(catalog: str, seed: int, joints: int,
     np.testing.assert_array_equal(m.velocityLimit, [VELOCITY_LIMIT] * a.joints)
 
 
-@settings(max_examples=15, deadline=None)
+#: yourdfpy's forward kinematics is a trimesh scene graph, whose ``get`` over a path of several
+#: transforms leaves out every transform within this of the identity (largest entry of
+#: ``M - I``; trimesh/scene/transforms.py, "filter out any identity matrices").
+TRIMESH_IDENTITY = 1e-8
+
+
+@settings(max_examples=15)
 @given(**design)
+# The base 3e-9 m above the world: trimesh's scene graph drops that transform as an identity.
+@example(catalog="actuator_module", seed=0, joints=1, base=(0.0, 0.0, 2.9852836476099536e-09), payload=0.0)
 def test_yourdfpy_reads_the_urdf(catalog: str, seed: int, joints: int,
                                    base: tuple[float, float, float], payload: float) -> None:
+    """yourdfpy's own transform of every joint, composed from the world to the end effector, is
+    the chain's to 1e-9 m; its scene graph's end-to-end transform is, to what trimesh drops."""
     a = assembly(catalog, seed, joints, base)
     chain = a.chain()
     q = random_q(a, seed)
@@ -130,7 +140,21 @@ def test_yourdfpy_reads_the_urdf(catalog: str, seed: int, joints: int,
     assert robot.base_link == "world"
     assert robot.actuated_joint_names == [f"joint_{i}" for i in range(1, joints + 1)]
     robot.update_cfg(q)
-    np.testing.assert_allclose(robot.get_transform("end_effector", "world"), chain.T_world_ee(q), atol=TOL, rtol=0)
+    parent = {j.child: j.parent for j in robot.joint_map.values()}
+    path = ["end_effector"]
+    while path[-1] != "world":
+        path.append(parent[path[-1]])
+    path.reverse()
+    T = np.eye(4)
+    for u, v in zip(path, path[1:]):
+        T = T @ robot.get_transform(v, u)  # one edge: yourdfpy's joint transform, as it is
+    T_world_ee = chain.T_world_ee(q)
+    np.testing.assert_allclose(T, T_world_ee, atol=TOL, rtol=0)
+    # Each dropped transform moves the end effector by at most its translation (<= 1e-8 m per
+    # axis) plus its rotation's error (<= 1e-8 per entry) times the distance to the end effector.
+    reach = max(np.linalg.norm(robot.get_transform("end_effector", link)[:3, 3]) for link in path)
+    bound = len(path) * TRIMESH_IDENTITY * (np.sqrt(3.0) + 3.0 * reach)
+    np.testing.assert_allclose(robot.get_transform("end_effector", "world"), T_world_ee, atol=bound, rtol=0)
     assert ("payload" in robot.link_map) == (payload > 0.0)
 
 
