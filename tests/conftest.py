@@ -27,3 +27,16 @@ PROFILE = os.environ.get("HYPOTHESIS_PROFILE", "deterministic")
 if PROFILE not in ("deterministic", "explore"):
     raise pytest.UsageError(f"HYPOTHESIS_PROFILE={PROFILE!r}: choose deterministic (the default) or explore")
 settings.load_profile(PROFILE)
+
+
+@pytest.fixture
+def processes():
+    """Start processes through this (``processes.start(argv, ...)``): each in its own process
+    group, killed with its children when the test ends, passed or failed (tests/prockit.py)."""
+    from prockit import Processes
+
+    started = Processes()
+    try:
+        yield started
+    finally:
+        started.stop_all()

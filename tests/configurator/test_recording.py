@@ -164,42 +164,44 @@ def test_quaternions_match_rotations() -> None:
     ], 1)
     assert np.allclose(back, rotations, atol=1e-12)
 
-def test_spawn_streams_every_trial_live(tmp_path: Path) -> None:
+def test_spawn_streams_every_trial_live(tmp_path: Path, processes) -> None:
     """--spawn's callback streams each finished trial; a headless Rerun server saves what it gets."""
     import os
     import signal
-    import socket
     import subprocess
-    import time
+    import warnings
 
     import configurator as cf
     from configurator.recording._live import LiveRecording
     from configurator.recording._view import rerun_executable, viewer_env
     from configurator.task._task import load_task, with_overrides
     from grammar import Grammar, load_catalog
+    from prockit import free_port, listening, wait_for
 
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        port = s.getsockname()[1]
+    port = free_port()
     saved = tmp_path / "live.rrd"
-    server = subprocess.Popen(
-        [rerun_executable(), "--port", str(port), "--bind", "127.0.0.1", "--save", str(saved)],
-        env=viewer_env(), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True,
-    )
-    try:
-        deadline = time.monotonic() + 20
-        while socket.socket().connect_ex(("127.0.0.1", port)) != 0:
-            assert time.monotonic() < deadline, "the Rerun server did not start"
-            time.sleep(0.1)
-        root = Path(__file__).resolve().parents[2]
-        task = with_overrides(load_task(root / "examples" / "lighting.toml"), trials=12)
-        live = LiveRecording(f"rerun+http://127.0.0.1:{port}/proxy", task, Grammar(load_catalog(task.catalog_path)))
-        (tmp_path / "run").mkdir()
-        cf.solve(task, out=tmp_path / "run", on_trial=live, write=False)
-        live.close()
-        time.sleep(1.0)
-    finally:
-        os.killpg(server.pid, signal.SIGINT)  # the rerun wrapper and the viewer binary: the whole group
-        server.wait(timeout=20)
+    server = processes.start([rerun_executable(), "--port", str(port), "--bind", "127.0.0.1", "--save", str(saved)],
+                             env=viewer_env(), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    wait_for(lambda: listening(port), "the Rerun server listens", server)
+    root = Path(__file__).resolve().parents[2]
+    task = with_overrides(load_task(root / "examples" / "lighting.toml"), trials=12)
+    live = LiveRecording(f"rerun+http://127.0.0.1:{port}/proxy", task, Grammar(load_catalog(task.catalog_path)))
+    (tmp_path / "run").mkdir()
+    cf.solve(task, out=tmp_path / "run", on_trial=live, write=False)
+    live.close()
+
+    def trials_saved() -> list[int]:
+        try:
+            with warnings.catch_warnings():  # no footer yet: the server writes it at the end
+                warnings.simplefilter("ignore")
+                rows = read_rows(saved)
+        except Exception:  # not written yet, or cut mid-chunk while the server writes
+            return []
+        return sorted(t for t in rows["instructions"] if t is not None)
+
+    # The server writes what it receives as it comes: wait until every trial is in the file.
+    wait_for(lambda: len(trials_saved()) >= 12, "12 trials saved", server)
+    os.killpg(server.pid, signal.SIGINT)  # the rerun wrapper and the viewer binary: the whole group
+    wait_for(lambda: server.poll() is not None, "the Rerun server gone after Ctrl-C")
     rows = read_rows(saved)
     assert sorted(t for t in rows["instructions"] if t is not None) == list(range(12))

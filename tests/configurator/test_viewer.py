@@ -1,10 +1,19 @@
 """What a person browsing a run meets: the ``pareto`` timeline through pareto.json's front, the
 design the viewer comes to rest on, one view per posture framed on the arm, the run summary,
-the study in optuna-dashboard, and ``configurator view`` serving the file until Ctrl-C. Where the
+the study in optuna-dashboard, and ``configurator view --web`` serving the recording and nothing
+else until a signal stops it. Where the
 web viewer really opens is checked in a browser by docs/screenshots.py."""
 
 from __future__ import annotations
 
+import http.client
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import urllib.parse
+import urllib.request
 from pathlib import Path
 from typing import Any
 
@@ -16,7 +25,9 @@ from configurator._errors import ConfiguratorError
 from configurator.cli._cli import main
 from configurator.recording import _layout as L
 from configurator.recording import _recording as R
-from configurator.recording._view import recording_path, viewer_command, viewer_env, web_url, web_viewer_command
+from configurator.recording._view import recording_path, viewer_command, viewer_env
+from configurator.recording._web import web_url, web_viewer_command
+from prockit import Processes, alive, children, command_line, free_port, listening, read_lines, wait_for
 from rrdkit import blueprint_rows, brute_front, one, read_rows
 
 def reaches_all(result: Any) -> bool:
@@ -186,49 +197,154 @@ def test_view_without_a_display_is_one_line(setup: dict, monkeypatch: pytest.Mon
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "no display" in err and "--web" in err
 
-def test_view_web_serves_the_file_until_ctrl_c(setup: dict, tmp_path: Path) -> None:
-    """`view --web` prints the page, serves the recording file beside the viewer, and stops
-    every process it started on Ctrl-C (SIGINT)."""
-    import os
-    import signal
-    import subprocess
-    import sys
-    import urllib.parse
-    import urllib.request
+ROOT = Path(__file__).resolve().parents[2]
 
-    from configurator.recording._view import free_port
 
+def start_view(processes: Processes, run: Path) -> dict[str, Any]:
+    """A real ``configurator view RUN --web`` on a free port, once it has printed its page: the
+    process, the page, the file URL and every port its servers listen on."""
     port = free_port()
-    root = Path(__file__).resolve().parents[2]
-    view = subprocess.Popen([sys.executable, "-m", "configurator", "view", str(setup["run"]), "--web", "--port", str(port)],
-                            cwd=root, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    view = processes.start([sys.executable, "-m", "configurator", "view", str(run), "--web", "--port", str(port)],
+                           cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    lines = read_lines(view, 4)
+    assert "Ctrl-C" in lines[0] and "WebGPU" in lines[2], lines
+    page, webgl = lines[1].strip(), lines[3].strip()
+    assert webgl == page + "&renderer=webgl"
+    file_url = urllib.parse.parse_qs(urllib.parse.urlsplit(page).query)["url"][0]
+    # The web viewer's server: a child of view, its page and gRPC ports on its command line.
+    (viewer,) = children(view.pid)
+    argv = command_line(viewer)
+    ports = [port, int(argv[argv.index("--port") + 1]), urllib.parse.urlsplit(file_url).port]
+    assert int(argv[argv.index("--web-viewer-port") + 1]) == port
+    assert all(listening(p) for p in ports), ports
+    return {"process": view, "page": page, "file_url": file_url, "ports": ports, "viewer": viewer}
+
+
+def stop_view(view: dict[str, Any], sig: signal.Signals) -> None:
+    """Send ``sig`` to view --web: it exits 0 and no server it started is left (process, ports)."""
+    process = view["process"]
+    os.kill(process.pid, sig)
+    wait_for(lambda: process.poll() is not None, f"view --web gone after {sig.name}")
+    assert process.returncode == 0, process.stderr.read()
+    wait_for(lambda: not alive(view["viewer"]), f"the web viewer's server gone after {sig.name}")
+    assert not [p for p in view["ports"] if listening(p)], f"still listening after {sig.name}"
+
+
+@pytest.fixture(scope="module")
+def another_view(setup: dict) -> Any:
+    """Another ``view --web`` running all along: the tests' own must not depend on being alone."""
+    others = Processes()
     try:
-        lines = [view.stdout.readline() for _ in range(4)]
-        assert "Ctrl-C" in lines[0] and "WebGPU" in lines[2], lines
-        page, webgl = lines[1].strip(), lines[3].strip()
-        assert webgl == page + "&renderer=webgl"
-        target = urllib.parse.parse_qs(urllib.parse.urlsplit(page).query)["url"][0]
-        file_url = target
-        assert urllib.request.urlopen(file_url, timeout=30).read() == setup["path"].read_bytes()
-        assert urllib.request.urlopen(page, timeout=30).status == 200
-        assert viewer_processes(port), "the web viewer's server runs"
+        yield start_view(others, setup["run"])
     finally:
-        os.kill(view.pid, signal.SIGINT)
-        assert view.wait(timeout=30) == 0, view.stderr.read()
-    import socket
+        others.stop_all()
 
-    with socket.socket() as s:
-        assert s.connect_ex(("127.0.0.1", port)) != 0, "the web viewer still listens after Ctrl-C"
-    with pytest.raises(OSError):
-        urllib.request.urlopen(file_url, timeout=5)
-    assert not viewer_processes(port), "a viewer process outlived Ctrl-C"
 
-def viewer_processes(port: int) -> list[str]:
-    """Process ids whose command line is the web viewer's server on ``port``."""
-    import subprocess
+def run_folder_as_solve_writes_it(setup: dict, folder: Path) -> Path:
+    """A run folder whose outputs are links through ``.outputs/current/`` (as solve writes them)."""
+    outputs = folder / ".outputs" / "set-1"
+    outputs.mkdir(parents=True)
+    shutil.copy(setup["path"], outputs / R.RECORDING_NAME)
+    (outputs / "task.json").write_text("{}")
+    (folder / ".outputs" / "current").symlink_to("set-1")
+    for name in (R.RECORDING_NAME, "task.json"):
+        (folder / name).symlink_to(Path(".outputs") / "current" / name)
+    (folder / "study.journal").write_text("")
+    return folder
 
-    found = subprocess.run(["pgrep", "-f", "--", f"--web-viewer-port {port} "], capture_output=True, text=True)
-    return found.stdout.split()
+
+def get(url: str, path: str, method: str = "GET", headers: dict[str, str] | None = None) -> tuple[int, dict, bytes]:
+    """A raw HTTP request (the path as written: ``..`` and escapes are not normalised)."""
+    parts = urllib.parse.urlsplit(url)
+    connection = http.client.HTTPConnection(parts.hostname, parts.port, timeout=60)
+    try:
+        connection.request(method, path, headers=headers or {})
+        response = connection.getresponse()
+        return response.status, dict(response.getheaders()), response.read()
+    finally:
+        connection.close()
+
+
+def test_view_web_serves_the_recording_and_nothing_else(setup: dict, another_view: dict, processes: Processes,
+                                                        tmp_path: Path) -> None:
+    """Only ``/candidates.rrd``, only while it resolves inside the run folder; no other file, no
+    listing, no traversal; the cross-origin header names the viewer's page only."""
+    run = run_folder_as_solve_writes_it(setup, tmp_path / "run")
+    view = start_view(processes, run)
+    recording = setup["path"].read_bytes()
+    origin = f"http://127.0.0.1:{view['ports'][0]}"
+    files = view["file_url"]
+    assert urllib.request.urlopen(files, timeout=60).read() == recording
+    assert urllib.request.urlopen(view["page"], timeout=60).status == 200
+    status, headers, body = get(files, "/candidates.rrd", headers={"Origin": origin})
+    assert (status, body, headers["Access-Control-Allow-Origin"]) == (200, recording, origin)
+    status, headers, body = get(files, "/candidates.rrd", "HEAD")
+    assert status == 200 and int(headers["Content-Length"]) == len(recording) and body == b""
+    assert "Access-Control-Allow-Origin" not in get(files, "/candidates.rrd", headers={"Origin": "http://evil.example"})[1]
+    # Another run's viewer page is another origin.
+    other = f"http://127.0.0.1:{another_view['ports'][0]}"
+    assert "Access-Control-Allow-Origin" not in get(files, "/candidates.rrd", headers={"Origin": other})[1]
+    for path in ["/", "/task.json", "/study.journal", "/.outputs/", "/.outputs/current/candidates.rrd",
+                 "/.outputs/set-1/task.json", "/../candidates.rrd", "/../../../etc/passwd", "/%2e%2e/%2e%2e/etc/passwd",
+                 "/candidates.rrd/", "/candidates.rrd/..", "/candidates.rrd?x=1", "/./candidates.rrd",
+                 "/%63andidates.rrd", f"/{run}/candidates.rrd"]:
+        status, headers, body = get(files, path)
+        assert status == 404 and recording[:64] not in body and b"<a href" not in body, path
+        assert "Access-Control-Allow-Origin" not in headers, path
+    assert get(files, "/candidates.rrd", "POST")[0] == 501
+    assert get(files, "/candidates.rrd", "OPTIONS")[0] == 501
+    # A name that points at 127.0.0.1 (DNS rebinding) is not ours.
+    assert get(files, "/candidates.rrd", headers={"Host": f"evil.example:{view['ports'][2]}"})[0] == 403
+    # Rerun's own server has the viewer's page, not the run's files.
+    for path in ["/task.json", "/candidates.rrd", "/../../../etc/passwd"]:
+        assert get(view["page"], path)[0] == 404, path
+    # A link planted after the start that leads out of the run folder is refused at the request.
+    outside = tmp_path / "secret.rrd"
+    outside.write_bytes(b"not the run's")
+    (run / R.RECORDING_NAME).unlink()
+    (run / R.RECORDING_NAME).symlink_to(outside)
+    status, _, body = get(files, "/candidates.rrd")
+    assert status == 404 and b"not the run's" not in body
+    stop_view(view, signal.SIGINT)
+
+
+def test_view_web_refuses_a_recording_linked_out_of_the_run(setup: dict, tmp_path: Path,
+                                                           capsys: pytest.CaptureFixture[str]) -> None:
+    """``candidates.rrd`` a link to a file outside the run folder: one line, exit 2, nothing started."""
+    run = tmp_path / "run"
+    run.mkdir()
+    outside = tmp_path / "elsewhere" / R.RECORDING_NAME
+    outside.parent.mkdir()
+    shutil.copy(setup["path"], outside)
+    (run / R.RECORDING_NAME).symlink_to(outside)
+    port = free_port()
+    assert main(["view", str(run), "--web", "--port", str(port)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "leads out of its run folder" in err and str(outside) in err
+    assert not listening(port)
+    (run / R.RECORDING_NAME).unlink()
+    (run / R.RECORDING_NAME).symlink_to("../../../../../../../../etc/passwd")
+    assert main(["view", str(run), "--web", "--port", str(port)]) == 2
+    assert "leads out of its run folder" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM, signal.SIGHUP], ids=lambda s: s.name)
+def test_view_web_stops_every_server_on_a_signal(setup: dict, another_view: dict, processes: Processes,
+                                                 sig: signal.Signals) -> None:
+    """Ctrl-C, SIGTERM or SIGHUP: view --web exits 0, the web viewer's process is gone and its
+    page, gRPC and file ports are free; the other view --web still serves."""
+    view = start_view(processes, setup["run"])
+    assert urllib.request.urlopen(view["file_url"], timeout=60).read() == setup["path"].read_bytes()
+    stop_view(view, sig)
+    assert all(listening(p) for p in another_view["ports"])
+
+
+def test_view_web_server_dies_with_a_killed_view(setup: dict, processes: Processes) -> None:
+    """view --web killed outright (SIGKILL, no clean-up): its web viewer goes too (Linux)."""
+    view = start_view(processes, setup["run"])
+    os.kill(view["process"].pid, signal.SIGKILL)
+    wait_for(lambda: not alive(view["viewer"]), "the web viewer's server gone after view was killed")
+    wait_for(lambda: not any(listening(p) for p in view["ports"]), "every port free after view was killed")
 
 
 def test_a_run_without_a_feasible_design_opens_on_its_trials(setup: dict, tmp_path: Path) -> None:
