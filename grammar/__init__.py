@@ -23,8 +23,8 @@ from ._document import AssemblyDocument, read_document
 from ._errors import CatalogError, DerivationError, GrammarError
 from ._grammar import END, START, Derivation, End, Grammar
 from ._instructions import assembly_instructions
-from ._overlap import Overlap, OverlapReport, check_overlaps
-from ._posture import AT_BASE, SURFACE, Environment, Obstacle, PostureCheck, base_underside
+from ._overlap import Overlap, OverlapReport
+from ._posture import AT_BASE, SURFACE, Environment, Obstacle, PostureCheck, base_underside, check_overlaps
 from ._distance import corners as box_corners
 from ._spatial import is_proper_rotation, joint_kind, rotation_from_rpy
 from ._toml import Table, load_toml

@@ -1,4 +1,8 @@
-"""The overlap constraint: does any pair of parts of an assembly interpenetrate at a posture?
+"""The overlap constraint's rules: which part pairs interpenetrate, and how deep they may go.
+
+The rules, depths and reports are here; applying them to an assembly at a posture is
+:class:`grammar._posture.PostureCheck` (and :func:`grammar._posture.check_overlaps`), which
+imports this module, never the other way.
 
 Every part is a union of boxes (oriented boxes in the world once posed). Two boxes' penetration
 depth is the shortest translation that separates them; for two boxes that is exactly the
@@ -27,7 +31,6 @@ from functools import lru_cache
 import numpy as np
 
 from ._assembly import Assembly
-from ._chain import SerialChain
 
 #: [m] depth beyond the allowance that still counts as touching: far below any machining
 #: tolerance, far above the rounding of composed quarter-turn transforms (~1e-16 m).
@@ -63,7 +66,7 @@ class Overlap:
 
 @dataclass(frozen=True)
 class OverlapReport:
-    """The outcome of :func:`check_overlaps`.
+    """The outcome of :func:`grammar._posture.check_overlaps`.
 
     Attributes:
         overlaps: the flagged pairs, in assembly order.
@@ -119,29 +122,6 @@ def obb_depths(
     edge = np.where(norm > _PARALLEL, (reach - gap) / np.maximum(norm, _PARALLEL), np.inf)
     depth = np.minimum(np.minimum(face_a.min(axis=1), face_b.min(axis=1)), edge.min(axis=1))
     return np.maximum(depth, 0.0) if clip else depth
-
-
-def check_overlaps(
-    assembly: Assembly, q: np.ndarray | None = None, *, chain: SerialChain | None = None
-) -> OverlapReport:
-    """Which parts of ``assembly`` interpenetrate at joint angles ``q`` [rad] (default: zero posture).
-
-    Args:
-        assembly: the derived robot.
-        q: joint angles [rad], ``assembly.joints`` of them; None for all zeros.
-        chain: ``assembly.chain()`` if the caller already has it (building it costs more than
-            the check itself).
-
-    Returns:
-        the flagged pairs and their summed excess depth; see the module docstring for the rules.
-    """
-    from ._posture import PostureCheck  # it builds on this module's rules and depths
-
-    chain = assembly.chain() if chain is None else chain
-    q = np.zeros(chain.dof) if q is None else np.asarray(q, dtype=float)
-    if q.shape != (chain.dof,):
-        raise ValueError(f"q must hold {chain.dof} joint angles [rad], got shape {q.shape}")
-    return PostureCheck(assembly, chain).report(q)
 
 
 @lru_cache(maxsize=64)

@@ -248,3 +248,24 @@ class PostureCheck:
         # number rounded the other way, came out a last digit above it (a distant obstacle
         # straight above a point: both bounds exact): the minimum is then ``least`` itself.
         return np.minimum(best, least)
+
+
+def check_overlaps(
+    assembly: Assembly, q: np.ndarray | None = None, *, chain: SerialChain | None = None
+) -> OverlapReport:
+    """Which parts of ``assembly`` interpenetrate at joint angles ``q`` [rad] (default: zero posture).
+
+    Args:
+        assembly: the derived robot.
+        q: joint angles [rad], ``assembly.joints`` of them; None for all zeros.
+        chain: ``assembly.chain()`` if the caller already has it (building it costs more than
+            the check itself).
+
+    Returns:
+        the flagged pairs and their summed excess depth; the rules are :mod:`grammar._overlap`'s.
+    """
+    chain = assembly.chain() if chain is None else chain
+    q = np.zeros(chain.dof) if q is None else np.asarray(q, dtype=float)
+    if q.shape != (chain.dof,):
+        raise ValueError(f"q must hold {chain.dof} joint angles [rad], got shape {q.shape}")
+    return PostureCheck(assembly, chain).report(q)
