@@ -8,9 +8,9 @@ It does what a user does: ``configurator.solve`` (unless ``--run`` names a solve
 ``chromium``; on a machine without a GPU only SwiftShader renders it, and WebGPU on SwiftShader
 crashes, hence the flags and ``renderer=webgl``). Chromium is driven over its DevTools pipe: it
 waits until the viewer has read the file and come to rest (paused at the end of the ``pareto``
-timeline), then captures the page. The postures picture loads a second blueprint beside the
-recording: a grid of the per-target views, without the base region, so that the viewer's own
-framing (the scene's bounds) is the arm and the targets. Every process started here is stopped
+timeline), then captures the page. The postures picture loads a second blueprint (served here:
+``view --web`` serves the recording only): a grid of the per-target views, without the base
+region, so that the viewer's own framing (the scene's bounds) is the arm and the targets. Every process started here is stopped
 at the end.
 """
 
@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import base64
+import http.server
 import json
 import os
 import select
@@ -27,6 +28,7 @@ import socket
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 import urllib.parse
 from pathlib import Path
@@ -171,6 +173,29 @@ def stop(process: subprocess.Popen) -> None:
             continue
 
 
+def serve_one(path: Path, origin: str) -> http.server.ThreadingHTTPServer:
+    """Serve ``path`` alone at ``/<name>`` on 127.0.0.1, readable from the page at ``origin``
+    (``view --web`` serves the recording only, so the blueprint comes from here)."""
+
+    class Handler(http.server.BaseHTTPRequestHandler):
+        def do_GET(self) -> None:  # noqa: N802
+            if self.path != "/" + path.name:
+                return self.send_error(404)
+            body = path.read_bytes()
+            self.send_response(200)
+            self.send_header("Content-Length", str(len(body)))
+            self.send_header("Access-Control-Allow-Origin", origin)
+            self.end_headers()
+            self.wfile.write(body)
+
+        def log_message(self, *args: object) -> None:
+            pass
+
+    server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), Handler)
+    threading.Thread(target=server.serve_forever, daemon=True).start()
+    return server
+
+
 def shoot(chromium: Chromium, url: str, out: Path, wait: float, settle: float) -> dict | None:
     """Open ``url``, wait until the viewer rests (paused, nothing loading), save a PNG."""
     chromium.call("Page.navigate", {"url": url}, page=True)
@@ -227,24 +252,22 @@ def main() -> int:
         port = s.getsockname()[1]
     view = subprocess.Popen([*cli, "view", str(run), "--web", "--port", str(port)], cwd=ROOT, stdout=subprocess.PIPE,
                             text=True, start_new_session=True)
-    chromium, beside, states = None, None, []
+    chromium, blueprints, states = None, None, []
     try:
         printed = [view.stdout.readline() for _ in range(4)]
         page = printed[3].strip()  # the WebGL one
         if not page.startswith("http"):
             raise SystemExit(f"configurator view did not print its page: {printed}")
-        file_url = urllib.parse.parse_qs(urllib.parse.urlsplit(page).query)["url"][0]
         chromium = Chromium(work / "profile", size)
         states.append(shoot(chromium, page, args.out / "viewer_opening.png", args.wait, args.settle))
-        # The blueprint file beside the recording, so the viewer's file server has it.
-        beside = (Path(run) / "candidates.rrd").resolve().parent / blueprint.name
-        shutil.copy(blueprint, beside)
-        rbl_url = file_url.rsplit("/", 1)[0] + "/" + blueprint.name
+        blueprints = serve_one(blueprint, f"http://127.0.0.1:{port}")
+        rbl_url = f"http://127.0.0.1:{blueprints.server_address[1]}/{blueprint.name}"
         both = page.replace("&renderer", f"&url={urllib.parse.quote(rbl_url, safe='')}&renderer")
         states.append(shoot(chromium, both, args.out / "viewer_postures.png", args.wait, args.settle))
     finally:
-        if beside is not None:
-            beside.unlink(missing_ok=True)
+        if blueprints is not None:
+            blueprints.shutdown()
+            blueprints.server_close()
         if chromium is not None:
             chromium.close()
         stop(view)
