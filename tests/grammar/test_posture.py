@@ -84,8 +84,11 @@ def test_posture_check_agrees_with_coal_on_the_urdf(catalog, seed, joints, surfa
     excess, clearance = check.excess(Q), check.clearance(Q)
     finite = np.isfinite(ref_clearance)
     assert np.array_equal(finite, np.isfinite(clearance))
-    assert np.allclose(clearance[finite], ref_clearance[finite], atol=1e-6, rtol=0)
+    # coal's GJK/EPA run to 1e-10 m here; our distances are exact: 1e-6 m (the project's
+    # collision TOLERANCE) is the agreement that matters, and far above both roundings.
+    assert np.allclose(clearance[finite], ref_clearance[finite], atol=TOLERANCE, rtol=0)
     for mine, ref in zip(excess, ref_excess):
+        # Within 1e-7 m of the flagging threshold the two may fall on either side of it.
         if ref > TOLERANCE + 1e-7:
             assert mine == pytest.approx(ref, abs=1e-6)
         elif ref < TOLERANCE - 1e-7:

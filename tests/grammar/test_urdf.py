@@ -25,6 +25,10 @@ from grammar import (
 from grammar._xacro_macros import macro_names, macro_xml
 from testkit import assembly, design_strategies, grammar_of
 
+#: [m, rad, kg, N m] The URDF holds every number as repr (the same double back), so pinocchio and
+#: the chain differ only in the order they compose the same doubles: ~1e-16 relative, a few
+#: 1e-16 m for arms of a few metres. 1e-9 leaves a margin of 10^6 over that and is still far
+#: below anything a number written with too few digits would give (>= 1e-7 at 7 digits).
 TOL = 1e-9
 XACRO_NS = "{http://www.ros.org/wiki/xacro}"
 
