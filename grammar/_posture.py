@@ -243,4 +243,29 @@ class PostureCheck:
             pn, kn = p[need], k[need]
             value[need] = box_distances(self._size[f[kn]], W[pn, f[kn]], self._size[s[kn]], W[pn, s[kn]]) + allowed[need]
         np.minimum.at(best, p, value)
-        return best
+        # ``least`` is an upper bound of the minimum (some pair's distance bound or exact value).
+        # A pair whose bound it is may have been skipped above when its lower bound, the same
+        # number rounded the other way, came out a last digit above it (a distant obstacle
+        # straight above a point: both bounds exact): the minimum is then ``least`` itself.
+        return np.minimum(best, least)
+
+
+def check_overlaps(
+    assembly: Assembly, q: np.ndarray | None = None, *, chain: SerialChain | None = None
+) -> OverlapReport:
+    """Which parts of ``assembly`` interpenetrate at joint angles ``q`` [rad] (default: zero posture).
+
+    Args:
+        assembly: the derived robot.
+        q: joint angles [rad], ``assembly.joints`` of them; None for all zeros.
+        chain: ``assembly.chain()`` if the caller already has it (building it costs more than
+            the check itself).
+
+    Returns:
+        the flagged pairs and their summed excess depth; the rules are :mod:`grammar._overlap`'s.
+    """
+    chain = assembly.chain() if chain is None else chain
+    q = np.zeros(chain.dof) if q is None else np.asarray(q, dtype=float)
+    if q.shape != (chain.dof,):
+        raise ValueError(f"q must hold {chain.dof} joint angles [rad], got shape {q.shape}")
+    return PostureCheck(assembly, chain).report(q)
