@@ -124,6 +124,22 @@ class Run:
             for r, overall in pareto_designs(self.trials())
         ]
 
+    def recommended(self) -> FrontDesign | None:
+        """The design to build first, on which the recording opens; None when nothing is feasible.
+
+        Of the designs non-dominated across joint counts, the least E_tau among those that reach
+        every target within :data:`~configurator.REACHED` (each target's own error), else the
+        least E_x (``pareto.json``'s ``recommended`` says why, in words).
+        """
+        from .results._recommend import recommend
+
+        chosen = recommend(self.trials())
+        if chosen is None:
+            return None
+        r = chosen.record
+        return FrontDesign(r.number, r.joints, r.result.e_x, r.result.e_tau, True, r.result.within_rating, r.design,
+                           r.result, self.path)
+
     def write(self, recording: bool = True) -> None:
         """Write every output from the study, as one set: trials.csv, pareto.json, designs/,
         pareto.png, the task copy (task.json, catalog.toml, run.json) and, with ``recording``,

@@ -6,6 +6,7 @@ Nothing touches the run folder until the task, the catalog and the options are a
 from __future__ import annotations
 
 import argparse
+import os
 import shlex
 import sys
 import threading
@@ -19,12 +20,17 @@ from .._errors import RunFailed
 class Progress:
     """Progress bar: trials done, share feasible, front size and hypervolume.
 
+    ``front`` counts distinct designs (``Design.key()``) on the fronts of each joint count: the
+    set ``pareto.json`` and the summary list (``results.pareto_designs``), of this process's trials.
     The hypervolume's reference point is 1.1 x the worst feasible (E_x, E_tau) seen so far, so
     it shows progress within a run, not a number to compare between runs.
     """
 
     def __init__(self, total: int, quiet: bool) -> None:
         self.points: list[tuple[float, float]] = []
+        self.front: list["cf.TrialRecord"] = []  # the fronts so far: a design enters once
+        self.seen: set[tuple] = set()
+        self.feasible = 0
         self.done = 0
         self.bar = None
         if not quiet:
@@ -33,19 +39,26 @@ class Progress:
             self.bar = tqdm(total=total, unit="trial", dynamic_ncols=True, file=sys.stderr)
 
     def __call__(self, row: "cf.TrialRecord") -> None:
+        from ..results._results import pareto_designs
+
         self.done += 1
         if row.feasible:
-            self.points.append((row.result.e_x, row.result.e_tau))
+            self.feasible += 1
+            key = row.design.key()
+            if key not in self.seen:  # a repeated design is the same design: counted once
+                self.seen.add(key)
+                self.points.append((row.result.e_x, row.result.e_tau))
+                # The fronts of the designs so far are the fronts of the last fronts and the new one.
+                self.front = [r for r, _ in pareto_designs(self.front + [row])]
         if self.bar is None:
             return
         self.bar.update(1)
         if self.done % 10 == 0 or self.done == self.bar.total:
-            front = cf.non_dominated(self.points) if self.points else []
             hv = 0.0
             if self.points:
                 worst = [1.1 * max(p[k] for p in self.points) + 1e-9 for k in (0, 1)]
                 hv = cf.hypervolume(self.points, worst)
-            self.bar.set_postfix(feasible=f"{len(self.points) / self.done:.0%}", front=len(front), hv=f"{hv:.3g}")
+            self.bar.set_postfix(feasible=f"{self.feasible / self.done:.0%}", front=len(self.front), hv=f"{hv:.3g}")
 
     def close(self) -> None:
         if self.bar is not None:
@@ -79,6 +92,7 @@ def solve_command(args: argparse.Namespace) -> int:
     import signal
 
     task, run_dir = prepare(args)
+    print_warnings(_task_warnings(task))
     if getattr(args, "new", False):
         from ..search._storage import move_study_aside
 
@@ -126,6 +140,7 @@ def solve_command(args: argparse.Namespace) -> int:
         return 1
     if not args.quiet:
         _summary(run)
+    print_warnings(_front_warnings(run))
     if received:
         name = signal.Signals(received[0]).name
         print(f"configurator: stopped by {name} after {len(run.trials())} trials, outputs written to {run_dir}; "
@@ -140,7 +155,22 @@ def report_command(args: argparse.Namespace) -> int:
     run.write(recording=not args.no_recording)
     if not args.quiet:
         _summary(run)
+    print_warnings(_front_warnings(run))
     return 0
+
+
+def _task_warnings(task: "cf.Task") -> list[str]:
+    from grammar import Grammar, load_catalog
+
+    from ..results._warnings import task_warnings
+
+    return task_warnings(task, Grammar(load_catalog(task.catalog_path)))
+
+
+def _front_warnings(run: "cf.Run") -> list[str]:
+    from ..results._warnings import front_warnings
+
+    return front_warnings(run.task, run.trials())
 
 
 def _grammar_errors() -> tuple[type[Exception], ...]:
@@ -170,24 +200,91 @@ def _resume_command(args: argparse.Namespace, run_dir: Path) -> str:
     return " ".join(parts)
 
 
+#: Front designs the summary lists (spread along the front); pareto.json has them all.
+SUMMARY_LINES = 10
+
+
+def shown_path(path: Path) -> str:
+    """``path`` as the user can open it from where they stand: relative to the working folder
+    when inside it, else absolute."""
+    # abspath, not resolve: the run folder's outputs are symlinks into the published set, and
+    # the user should see the names that stay.
+    absolute = Path(os.path.abspath(path))
+    try:
+        return str(absolute.relative_to(Path.cwd()))
+    except ValueError:
+        return str(absolute)
+
+
+def _length(metres: float) -> str:
+    """A length for people: mm below 1 m, else m."""
+    return f"{1000 * metres:.3g} mm" if abs(metres) < 1.0 else f"{metres:.3g} m"
+
+
+def print_warnings(lines: list[str]) -> None:
+    """Warnings on stderr, one line each (printed with --quiet too: they are not progress)."""
+    for line in lines:
+        print(f"configurator: warning: {line}", file=sys.stderr)
+
+
+def _spread(count: int, most: int) -> list[int]:
+    """Up to ``most`` indices of ``range(count)`` spread evenly, both ends included."""
+    if count <= most:
+        return list(range(count))
+    return sorted({round(i * (count - 1) / (most - 1)) for i in range(most)})
+
+
 def _summary(run: "cf.Run") -> None:
+    """The run on stdout: the recommended design first, then the front, then what to do next."""
     from ..evaluation._evaluate import REACHED
+    from ..results._recommend import RULE, recommend, targets_reached
+    from .._files import PARETO_NAME, PLOT_NAME, RECORDING_NAME
 
     trials = run.trials()
     front = run.front()
     failed = [t for t in trials if t.state == "FAIL"]
-    print(f"{len(trials)} trials in {run.path}, {len(front)} Pareto designs:")
-    for d in front:
-        mark = "*" if d.overall else " "
-        urdf = d.urdf_path.relative_to(run.path)
-        print(f" {mark} trial {d.trial:5d}  joints {d.joints}  E_x {d.e_x:.4f} m  E_tau {d.e_tau:.3f} N m  {urdf}")
+    here = shown_path(run.path)
+    mm = f"{1000 * REACHED:g} mm"
+    counts = sorted({d.joints for d in front})
+    per_count = f"the fronts of {', '.join(map(str, counts))} joints" if len(counts) > 1 else "the Pareto front"
+    print(f"{len(trials)} trials in {here}: {len(front)} designs on {per_count}."
+          + (" E_x is the sum of the targets' position errors, E_tau the sum of their joint-torque norms." if front else ""))
     if failed:
         reason = failed[0].result.reason if failed[0].result is not None else "an exception"
         print(f"{len(failed)} candidates failed, e.g. trial {failed[0].number}: {reason}")
-    if len({d.joints for d in front}) > 1:
-        print("(* non-dominated across joint counts)")
-    reached = [t for d in front for t in d.result.targets if t.error < REACHED]
-    if front and not reached:
-        best = min(d.e_x for d in front)
-        print(f"No design reaches any target (to {REACHED * 1e3:g} mm; the best E_x is {best:.3g} m over "
-              f"{len(run.task.targets)} targets): the targets may be out of reach from the base box with this catalog.")
+    chosen = recommend(trials)
+    if chosen is None:
+        print("No feasible design: nothing to recommend.")
+        return
+    r = chosen.record
+    design = next(d for d in front if d.trial == r.number)
+    print("")
+    print(f"Recommended: trial {r.number}, {r.joints} joints: E_x {_length(r.result.e_x)} ({chosen.reached} of "
+          f"{chosen.targets} targets within {mm}; the worst, target {chosen.worst_target + 1}, "
+          f"{_length(chosen.worst_error)}), E_tau {r.result.e_tau:.3g} N m")
+    print(f"  why:          {chosen.reason}")
+    print(f"  the rule:     {RULE}")
+    print(f"  URDF:         {shown_path(design.urdf_path)}")
+    print(f"  instructions: {shown_path(design.instructions_path)}")
+    recording = run.path / RECORDING_NAME
+    if recording.exists():
+        print(f"  recording:    {shown_path(recording)} (opens on this design)")
+    print("")
+    shown = _spread(len(front), SUMMARY_LINES)
+    what = "" if len(shown) == len(front) else f", {len(shown)} of {len(front)} spread along it"
+    print(f"The front (by joints, then E_x{what}):")
+    print(f"  {'trial':>6}  {'joints':>6}  {'E_x':>10}  {'E_tau [N m]':>11}  within {mm}")
+    for i in shown:
+        d = front[i]
+        k = targets_reached(d)
+        mark = "  <- recommended" if d.trial == r.number else ""
+        print(f"  {d.trial:>6}  {d.joints:>6}  {_length(d.e_x):>10}  {d.e_tau:>11.3g}  "
+              f"{k} of {len(d.result.targets)}{mark}")
+    if len(shown) < len(front):
+        print(f"  ... {len(front) - len(shown)} more in {shown_path(run.path / PARETO_NAME)}")
+    print("")
+    print("Next:")
+    print(f"  configurator view {shlex.quote(here)}     the recording in the Rerun viewer")
+    print(f"  configurator verify {shlex.quote(here)}   re-derive the front from the URDFs (pinocchio, coal)")
+    print(f"  configurator report {shlex.quote(here)}   write the outputs again from the study")
+    print(f"  {shown_path(run.path / PLOT_NAME)} is the front per joint count, {shown_path(run.path / PARETO_NAME)} every design")

@@ -5,15 +5,14 @@ from __future__ import annotations
 from typing import Sequence
 
 from ..evaluation._evaluate import REACHED as REACHED_TOLERANCE
+from ..results._recommend import RULE, targets_reached
 from ..results._results import TrialRecord
 from ..task._task import Task
 from ._front import opening_design, reaches_every_target
 from ._scene import PARETO_TIMELINE, TIMELINE
 
-OPENING_RULE = (
-    f"the least E_tau among the front's designs that reach every target within {1000 * REACHED_TOLERANCE:g} mm "
-    "(the least E_x when none does)"
-)
+#: The opening design's rule: the recommendation's (``results._recommend.RULE``).
+OPENING_RULE = RULE
 
 
 def candidate_summary(record: TrialRecord, place: int | None, front_size: int) -> str:
@@ -43,7 +42,7 @@ def candidate_summary(record: TrialRecord, place: int | None, front_size: int) -
         lines += [f"- **rejected, parts collide at a target posture** ({1000 * result.violation:.1f} mm beyond "
                   f"the allowance): {where}", "- shown at each target posture, the colliding parts in red"]
     else:
-        reached = sum(1 for t in result.targets if t.error < REACHED_TOLERANCE)
+        reached = targets_reached(record)
         lines += [f"- E_x = {result.e_x:.4f} m ({reached} of {len(result.targets)} targets within "
                   f"{1000 * REACHED_TOLERANCE:g} mm)",
                   f"- E_tau = {result.e_tau:.3f} N m"]

@@ -4,9 +4,9 @@ and the running front of the ``trial`` timeline.
 The final front is ``pareto.json``'s overall front (``results.pareto_designs``: feasible designs,
 each design once, non-dominated across joint counts), in order of E_x (then E_tau, then trial).
 
-**The opening design** (:func:`opening_design`): the least E_tau among the front's designs that
-reach every target within :data:`~configurator.evaluation._evaluate.REACHED`; when no
-design reaches every target, the least E_x. Ties go to the lower E_x, then the lower trial number.
+**The opening design** (:func:`opening_design`) is the recommended design of
+:mod:`configurator.results._recommend` (one rule for pareto.json, ``Run.recommended()``, the
+summary and the recording).
 """
 
 from __future__ import annotations
@@ -15,31 +15,18 @@ from typing import NamedTuple, Sequence
 
 import numpy as np
 
-from ..evaluation._evaluate import REACHED as REACHED_TOLERANCE
 from ..results._pareto import hypervolume, non_dominated
-from ..results._results import TrialRecord, pareto_designs
+from ..results._recommend import choose, final_front, reaches_every_target  # noqa: F401 (read from here)
+from ..results._results import TrialRecord
 
 #: Margin around the front in the plot, as a fraction of its extent per axis.
 PLOT_MARGIN = 0.1
 
 
-def final_front(rows: Sequence[TrialRecord]) -> list[TrialRecord]:
-    """The overall non-dominated designs of ``pareto.json``, in order of E_x (place 1 first)."""
-    front = [r for r, overall in pareto_designs(rows) if overall]
-    return sorted(front, key=lambda r: (r.result.e_x, r.result.e_tau, r.number))
-
-
-def reaches_every_target(record: TrialRecord) -> bool:
-    targets = record.result.targets
-    return bool(targets) and all(t.error < REACHED_TOLERANCE for t in targets)
-
-
 def opening_design(front: Sequence[TrialRecord]) -> TrialRecord | None:
-    """The design the viewer opens on (the rule in the module docstring); None for no front."""
-    reaching = [r for r in front if reaches_every_target(r)]
-    if reaching:
-        return min(reaching, key=lambda r: (r.result.e_tau, r.result.e_x, r.number))
-    return min(front, key=lambda r: (r.result.e_x, r.result.e_tau, r.number), default=None)
+    """The design the viewer opens on: the recommended design (``results._recommend.choose``,
+    the one rule every output uses); None for no front."""
+    return choose(front)
 
 
 class Window(NamedTuple):

@@ -121,6 +121,8 @@ def _design_files(run_dir: Path, task: Task, grammar: Grammar, record: TrialReco
 
 
 def pareto_json(run_dir: Path, task: Task, grammar: Grammar, rows: list[TrialRecord]) -> dict[str, Any]:
+    from ._recommend import recommend
+
     designs = []
     for record, overall in pareto_designs(rows):
         res = record.result
@@ -141,8 +143,10 @@ def pareto_json(run_dir: Path, task: Task, grammar: Grammar, rows: list[TrialRec
                 for t in res.targets
             ],
         })
+    recommended = recommend(rows)
     return {"task": task.name, "catalog": str(grammar.catalog.path), "trials": len(rows),
             "joint_overlap": float(grammar.catalog.joint_overlap), "environment": _environment_json(task),
+            "recommended": None if recommended is None else recommended.to_json(),
             "designs": designs}
 
 
