@@ -48,11 +48,23 @@ def _view(args: argparse.Namespace) -> int:
     return cf.view(args.run_dir, web=args.web, port=args.port)
 
 
+def _version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("configurator")
+    except PackageNotFoundError:  # run from a source tree that was never installed
+        return "unknown (not installed)"
+
+
 def _parser() -> argparse.ArgumentParser:
+    from ..task._samplers import SAMPLERS
+
     parser = argparse.ArgumentParser(
         prog="configurator",
         description="Design modular robot arms for a task: the Pareto front of position error and joint torque.",
     )
+    parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     catalog = sub.add_parser("catalog", help="inspect a catalog")
@@ -67,7 +79,7 @@ def _parser() -> argparse.ArgumentParser:
     solve.add_argument("--trials", type=int, help="trial budget (overrides [search] trials)")
     solve.add_argument("--seed", type=int, help="random seed (overrides [search] seed)")
     solve.add_argument("--joints", help="joint counts to explore, e.g. 2,3 (overrides [search] joints)")
-    solve.add_argument("--sampler", help="tpe (default), nsga2 or random (overrides [search] sampler)")
+    solve.add_argument("--sampler", help=f"one of {', '.join(SAMPLERS)}; default {SAMPLERS[0]} (overrides [search] sampler)")
     solve.add_argument("--out", help="run folder (default runs/<name>)")
     solve.add_argument("--storage", help="Optuna storage URL (postgresql://..., sqlite:///...); default a journal file in the run folder")
     solve.add_argument("--workers", type=int, default=1, help="local worker processes on one study (default 1)")

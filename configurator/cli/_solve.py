@@ -217,7 +217,9 @@ def shown_path(path: Path) -> str:
 
 
 def _length(metres: float) -> str:
-    """A length for people: mm below 1 m, else m."""
+    """A length for people: mm below 1 m, else m (below a micrometre: the objectives' resolution)."""
+    if abs(metres) < 1e-6:
+        return "< 0.001 mm"
     return f"{1000 * metres:.3g} mm" if abs(metres) < 1.0 else f"{metres:.3g} m"
 
 

@@ -21,6 +21,11 @@ from ..results._results import TrialRecord
 
 #: Margin around the front in the plot, as a fraction of its extent per axis.
 PLOT_MARGIN = 0.1
+#: Where the selected design's label is anchored, from its point, in plot units (x right, y
+#: down). The viewer draws a point's label centred below it; up and to the right of a front
+#: design is the space it dominates, where no front design lies, and the label fits there
+#: (about 0.1 unit each side, 0.05 unit tall at the plot's size in the opening layout).
+LABEL_OFFSET = (0.14, -0.12)
 
 
 def opening_design(front: Sequence[TrialRecord]) -> TrialRecord | None:

@@ -22,7 +22,9 @@ of E_x, step n + 1 the opening design, where the viewer comes to rest):
 - ``instructions``: one markdown document per trial (and step): what it is, how it scored,
   whether it is on the final front (place k of n in E_x order), then its assembly instructions.
 - ``summary`` (static): the run: the task, the final front with trial numbers, the opening design.
-- ``front/...``: the (E_x, E_tau) plot, ranged to the final front with a margin (``_front.Window``).
+- ``front/...``: the (E_x, E_tau) plot, ranged to the final front with a margin (``_front.Window``);
+  ``front/current`` rings the trial at the cursor and ``front/current_label`` names it, up and
+  to the right of it, in the space it dominates (no front design there).
 - ``history/e_x``, ``history/e_tau``, ``history/hypervolume``: time series on ``trial``.
 
 The layout shows one posture at a time: one 3D view per target, as tabs, all with the same
@@ -59,6 +61,7 @@ FRONT_CANDIDATES = "front/candidates"
 FRONT_PARETO = "front/pareto"
 FRONT_STAIRCASE = "front/staircase"
 FRONT_CURRENT = "front/current"
+FRONT_LABEL = "front/current_label"  # the label of ``front/current``, set off the front (_front.LABEL_OFFSET)
 FRONT_AXES = "front/axes"
 FRONT_TICKS = "front/ticks"
 HISTORY_E_X = "history/e_x"
@@ -124,7 +127,7 @@ def blueprint(targets: int, eye: rrb.EyeControls3D | None = None, timeline: str 
         name="Pareto front (E_x right, E_tau up)",
         time_ranges=up_to_cursor,
         visual_bounds=rrb.VisualBounds2D(x_range=[-m - 0.25, 1.0 + m], y_range=[-1.0 - m, m + 0.15]),
-        overrides={f"/{p}": at_cursor for p in (FRONT_PARETO, FRONT_STAIRCASE, FRONT_CURRENT)},
+        overrides={f"/{p}": at_cursor for p in (FRONT_PARETO, FRONT_STAIRCASE, FRONT_CURRENT, FRONT_LABEL)},
     )
     histories = rrb.Vertical(
         rrb.TimeSeriesView(origin=HISTORY_E_X, name="E_x [m]"),

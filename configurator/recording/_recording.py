@@ -35,7 +35,7 @@ from .._files import RECORDING_NAME
 from . import _layout as L
 from ._documents import OPENING_RULE, candidate_summary, run_summary
 from ._static import SURFACE_NAME, log_static, surface_at_base, surface_extent
-from ._front import RunningFront, Window, final_front, opening_design, reference_point, staircase
+from ._front import LABEL_OFFSET, RunningFront, Window, final_front, opening_design, reference_point, staircase
 from ._scene import (
     CURRENT_UI, FRONT_UI, GOAL_UI, LINE_UI, MARK_UI, POINT_UI, PARETO_TIMELINE, TIMELINE, _BASE_PACKED, _BOX_FILL,
     _FRONT_PACKED, _JOINT_PACKED, _MISSED_PACKED, _OVERLAP_PACKED, _SURFACE_PACKED, _TARGET_PACKED, Geometry, _Derived, _Rows,
@@ -165,14 +165,18 @@ class Recorder:
                 radii=np.array([GOAL_UI]), labels=[f"target {k}"])
 
     def _current(self, timeline: str, t: int, record: TrialRecord) -> None:
-        """The point of the trial at the cursor, ringed and labelled with its trial number."""
+        """The point of the trial at the cursor, ringed, and its trial number beside it (off the front)."""
         current = self._row(L.FRONT_CURRENT, rr.Points2D, timeline)
+        label = self._row(L.FRONT_LABEL, rr.Points2D, timeline)
         if record.feasible:
             xy = self.window.plot_xy([(record.result.e_x, record.result.e_tau)])
-            current.add(t, 1, per_row={"draw_order": 1.5, "show_labels": True}, positions=xy,
+            current.add(t, 1, per_row={"draw_order": 1.5, "show_labels": False}, positions=xy,
                         colors=_FRONT_PACKED[None], radii=np.array([CURRENT_UI]), labels=[f"trial {record.number}"])
+            label.add(t, 1, per_row={"draw_order": 1.6, "show_labels": True}, positions=xy + np.array(LABEL_OFFSET),
+                      colors=_FRONT_PACKED[None], radii=np.array([0.0]), labels=[f"trial {record.number}"])
         else:
-            current.add(t, 0, per_row={"draw_order": 1.5, "show_labels": True}, positions=np.zeros((0, 2)),
+            for row, order in ((current, 1.5), (label, 1.6)):
+                row.add(t, 0, per_row={"draw_order": order, "show_labels": True}, positions=np.zeros((0, 2)),
                         colors=np.zeros(0, np.uint32), radii=np.zeros(0), labels=[])
 
     def _front_progress(self, record: TrialRecord) -> None:

@@ -16,12 +16,10 @@ from grammar import AT_BASE, SURFACE, Environment, Obstacle, Table, load_toml, r
 from grammar._spatial import homogeneous
 
 from .._errors import TaskError
+from ._samplers import SAMPLERS  # the one tuple (cf.SAMPLERS); the command line's help reads it too
 from ._target import Target
 
 
-#: Samplers a task may choose: the project's TPE, the plain multivariate TPE before it (issue 12),
-#: Optuna's NSGA-II and random search.
-SAMPLERS = ("tpe", "tpe-plain", "nsga2", "random")
 #: Largest trial budget of one run: TPE's cost per trial grows with the trials (177 ms at 1000
 #: here), and every trial is a few kB of study.
 MAX_TRIALS = 100_000
