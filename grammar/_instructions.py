@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import functools
 from dataclasses import dataclass
+from typing import Mapping
 
 import numpy as np
 
@@ -33,7 +34,8 @@ _KIND_NAMES = {"base_mount": "base mount", "module": "module", "attachment": "at
 _TOL = 1e-6
 
 
-def assembly_instructions(document: str | AssemblyDocument, title: str = "") -> str:
+def assembly_instructions(document: str | AssemblyDocument, title: str = "",
+                          postures: Mapping[str, Mapping[str, float]] | None = None) -> str:
     """Markdown assembly instructions of the robot a xacro ``document`` describes (its text, or
     the document read by :func:`read_document`).
 
@@ -41,10 +43,30 @@ def assembly_instructions(document: str | AssemblyDocument, title: str = "") -> 
     the payload), numbered steps (the base mount and where it goes, each module with the joint it
     carries, each attachment with its mount and link length, each module's placement on the
     attachment below it, the payload), and a table of the joints at the zero posture.
+    ``postures`` (a posture's name -> joint name -> angle [rad], e.g. the posture that reaches
+    each target) adds a table of their joint angles in degrees, one row per posture.
 
-    Raises ValueError when ``document`` is not a configurator assembly document.
+    Raises ValueError when ``document`` is not a configurator assembly document, or when a
+    posture misses one of its joints.
     """
-    return _render(read_document(document) if isinstance(document, str) else document, title)
+    doc = read_document(document) if isinstance(document, str) else document
+    text = _render(doc, title)
+    return text + _postures(doc, postures) if postures else text
+
+
+def _postures(doc: AssemblyDocument, postures: Mapping[str, Mapping[str, float]]) -> str:
+    joints = [c.args["joint"] for c in doc.calls if c.macro.kind == "module"]
+    lines = ["", "## Postures", "",
+             "The joint angles [deg] of each posture, from the zero posture (every joint at 0 deg; positive "
+             "turns right-handed about the joint's axis in the table above).", "",
+             "| posture | " + " | ".join(f"`{j}`" for j in joints) + " |", "|---|" + "---:|" * len(joints)]
+    for name, angles in postures.items():
+        missing = [j for j in joints if j not in angles]
+        if missing:
+            raise ValueError(f"posture {name!r} must give an angle of every joint ({', '.join(joints)}); "
+                             f"it misses {', '.join(missing)}")
+        lines.append(f"| {_md(name)} | " + " | ".join(f"{_clean(np.degrees(angles[j])):.2f}" for j in joints) + " |")
+    return "\n".join(lines) + "\n"
 
 
 #: Pieces of a layout: the title, the base position (see _layout).
