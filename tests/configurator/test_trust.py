@@ -230,13 +230,13 @@ def test_an_error_that_is_not_a_candidates_stops_the_run(tmp_path: Path, monkeyp
     assert json.loads((out / "pareto.json").read_text())["trials"] == 3
 
 
-def test_the_summary_says_when_no_design_reaches_any_target(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+def test_a_warning_says_when_no_design_reaches_a_target(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
     far = _task(tmp_path, trials=3, tx=5.0, name="far")
     assert main(["solve", str(far), "--out", str(tmp_path / "far"), "--no-recording"]) == 0
-    out = capsys.readouterr().out
-    assert "No design reaches any target (to 1 mm; the best E_x is " in out, out
+    err = capsys.readouterr().err
+    assert "configurator: warning: target 1 at (5, 0.05, 0.3) m: no design on the front reaches it within 1 mm" in err
     near = _task(tmp_path, trials=3)
     assert main(["solve", str(near), "--out", str(tmp_path / "near"), "--no-recording"]) == 0
     front = json.loads((tmp_path / "near" / "pareto.json").read_text())
     reached = any(t["error"] < 1e-3 for d in front["designs"] for t in d["targets"])
-    assert ("No design reaches" in capsys.readouterr().out) == (not reached)
+    assert ("no design on the front reaches it" in capsys.readouterr().err) == (not reached)
