@@ -69,7 +69,8 @@ def run_summary(task: Task, rows: Sequence[TrialRecord], front: Sequence[TrialRe
     opening = opening_design(front)
     if opening is None:
         return "\n".join(lines + ["No feasible design: nothing on the front."])
-    lines += [f"## Opens on trial {opening.number}", "", f"Rule: {OPENING_RULE}.", "",
+    lines += [f"## Opens on trial {opening.number}, the recommended design", "",
+              f"Rule (pareto.json `recommended`, the summary of `configurator solve`): {OPENING_RULE}.", "",
               "## Final front", "",
               "| place | trial | joints | E_x [m] | E_tau [N m] | every target reached |",
               "|---:|---:|---:|---:|---:|:---:|"]
