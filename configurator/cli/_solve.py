@@ -274,7 +274,7 @@ def _summary(run: "cf.Run") -> None:
     print("")
     shown = _spread(len(front), SUMMARY_LINES)
     what = "" if len(shown) == len(front) else f", {len(shown)} of {len(front)} spread along it"
-    print(f"The front (by joints, then E_x{what}):")
+    print(f"{per_count[0].upper()}{per_count[1:]} (by joints, then E_x{what}):")
     print(f"  {'trial':>6}  {'joints':>6}  {'E_x':>10}  {'E_tau [N m]':>11}  within {mm}")
     for i in shown:
         d = front[i]
@@ -286,7 +286,8 @@ def _summary(run: "cf.Run") -> None:
         print(f"  ... {len(front) - len(shown)} more in {shown_path(run.path / PARETO_NAME)}")
     print("")
     print("Next:")
-    print(f"  configurator view {shlex.quote(here)}     the recording in the Rerun viewer")
+    if recording.exists():
+        print(f"  configurator view {shlex.quote(here)}     the recording in the Rerun viewer")
     print(f"  configurator verify {shlex.quote(here)}   re-derive the front from the URDFs (pinocchio, coal)")
     print(f"  configurator report {shlex.quote(here)}   write the outputs again from the study")
     print(f"  {shown_path(run.path / PLOT_NAME)} is the front per joint count, {shown_path(run.path / PARETO_NAME)} every design")

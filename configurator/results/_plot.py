@@ -48,7 +48,7 @@ def pareto_figure(task: Task, rows: Sequence[Any], front: dict[str, Any]) -> "Fi
         if designs:
             ax.plot([d["e_x"] for d in designs], [d["e_tau"] for d in designs], "-", c="tab:red", lw=1,
                     drawstyle="steps-post", label=f"Pareto front ({len(designs)})")
-            every = [d for d in designs if all(t["error"] < REACHED for t in d["targets"])]
+            every = [d for d in designs if d["targets_reached"] == len(d["targets"])]
             some = [d for d in designs if d not in every]
             if some:
                 ax.scatter([d["e_x"] for d in some], [d["e_tau"] for d in some], s=28, facecolors="white",

@@ -126,7 +126,7 @@ def _design_files(run_dir: Path, task: Task, grammar: Grammar, record: TrialReco
 
 
 def pareto_json(run_dir: Path, task: Task, grammar: Grammar, rows: list[TrialRecord]) -> dict[str, Any]:
-    from ._recommend import recommend
+    from ._recommend import recommend, targets_reached
 
     designs = []
     for record, overall in pareto_designs(rows):
@@ -139,6 +139,7 @@ def pareto_json(run_dir: Path, task: Task, grammar: Grammar, rows: list[TrialRec
             "e_tau": res.e_tau,
             "overall": overall,
             "within_rating": res.within_rating,
+            "targets_reached": targets_reached(record),  # each target's own error below REACHED (1 mm)
             **_collision_json(task, grammar, record),
             **_design_files(run_dir, task, grammar, record),
             "design": record.design.to_json(),
