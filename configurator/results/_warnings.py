@@ -56,7 +56,7 @@ def task_warnings(task: Task, grammar: Grammar) -> list[str]:
     for k, target in enumerate(task.targets):
         p = np.asarray(target.position, dtype=float)
         gap = float(np.linalg.norm(p - np.clip(p, lo, hi)))
-        if gap > reach:
+        if np.isfinite(reach) and gap > reach:  # -inf: the catalog builds no such robot (the search says so)
             lines.append(f"{_where(k, p)} is {gap:.3g} m from the base box, farther than any robot of the "
                          f"catalog with {counts} joints reaches ({reach:.3g} m at most): no design can reach it")
     surface = lowest_surface(task, grammar)
