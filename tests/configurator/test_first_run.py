@@ -258,11 +258,17 @@ def test_the_instructions_give_each_target_posture_in_degrees(lighting_run: dict
 
 
 def test_nothing_feasible_says_so_and_warns(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
-    """An obstacle around the whole base box: every design collides, the front is empty."""
+    """An obstacle around the whole base box: every design collides, the front is empty. Only
+    our warnings reach stderr (no library's: matplotlib's legend, Rerun's), also for the recording."""
     task = _lighting(tmp_path, 4, {"surface = true": 'surface = true\n[[environment.obstacles]]\nname = "block"\n'
                                                      "size = [6.0, 6.0, 6.0]\nposition = [0.0, 0.0, 0.0]"})
-    assert main(["solve", str(task), "--out", str(tmp_path / "run"), "--no-recording"]) == 0
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert main(["solve", str(task), "--out", str(tmp_path / "run"), "--quiet"]) == 0
     captured = capsys.readouterr()
-    assert "0 designs on the Pareto front." in captured.out and "No feasible design: nothing to recommend." in captured.out
-    assert captured.err.splitlines()[-1] == "configurator: warning: no feasible design in 4 trials: no target is reached"
+    assert captured.out == ""
+    assert captured.err == "configurator: warning: no feasible design in 4 trials: no target is reached\n"
     assert json.loads((tmp_path / "run" / "pareto.json").read_text())["recommended"] is None
+    assert main(["report", str(tmp_path / "run"), "--no-recording"]) == 0
+    out = capsys.readouterr().out
+    assert "0 designs on the Pareto front." in out and "No feasible design: nothing to recommend." in out
