@@ -14,17 +14,24 @@ from pathlib import Path
 import configurator as cf
 
 from .._errors import RunFailed
+from ._summary import front_warnings as _front_warnings, print_warnings, summary as _summary
+from ._summary import task_warnings as _task_warnings
 
 
 class Progress:
     """Progress bar: trials done, share feasible, front size and hypervolume.
 
+    ``front`` counts distinct designs (``Design.key()``) on the fronts of each joint count: the
+    set ``pareto.json`` and the summary list (``results.pareto_designs``), of this process's trials.
     The hypervolume's reference point is 1.1 x the worst feasible (E_x, E_tau) seen so far, so
     it shows progress within a run, not a number to compare between runs.
     """
 
     def __init__(self, total: int, quiet: bool) -> None:
         self.points: list[tuple[float, float]] = []
+        self.front: list["cf.TrialRecord"] = []  # the fronts so far: a design enters once
+        self.seen: set[tuple] = set()
+        self.feasible = 0
         self.done = 0
         self.bar = None
         if not quiet:
@@ -33,19 +40,26 @@ class Progress:
             self.bar = tqdm(total=total, unit="trial", dynamic_ncols=True, file=sys.stderr)
 
     def __call__(self, row: "cf.TrialRecord") -> None:
+        from ..results._results import pareto_designs
+
         self.done += 1
         if row.feasible:
-            self.points.append((row.result.e_x, row.result.e_tau))
+            self.feasible += 1
+            key = row.design.key()
+            if key not in self.seen:  # a repeated design is the same design: counted once
+                self.seen.add(key)
+                self.points.append((row.result.e_x, row.result.e_tau))
+                # The fronts of the designs so far are the fronts of the last fronts and the new one.
+                self.front = [r for r, _ in pareto_designs(self.front + [row])]
         if self.bar is None:
             return
         self.bar.update(1)
         if self.done % 10 == 0 or self.done == self.bar.total:
-            front = cf.non_dominated(self.points) if self.points else []
             hv = 0.0
             if self.points:
                 worst = [1.1 * max(p[k] for p in self.points) + 1e-9 for k in (0, 1)]
                 hv = cf.hypervolume(self.points, worst)
-            self.bar.set_postfix(feasible=f"{len(self.points) / self.done:.0%}", front=len(front), hv=f"{hv:.3g}")
+            self.bar.set_postfix(feasible=f"{self.feasible / self.done:.0%}", front=len(self.front), hv=f"{hv:.3g}")
 
     def close(self) -> None:
         if self.bar is not None:
@@ -79,6 +93,7 @@ def solve_command(args: argparse.Namespace) -> int:
     import signal
 
     task, run_dir = prepare(args)
+    print_warnings(_task_warnings(task))
     if getattr(args, "new", False):
         from ..search._storage import move_study_aside
 
@@ -126,6 +141,7 @@ def solve_command(args: argparse.Namespace) -> int:
         return 1
     if not args.quiet:
         _summary(run)
+    print_warnings(_front_warnings(run))
     if received:
         name = signal.Signals(received[0]).name
         print(f"configurator: stopped by {name} after {len(run.trials())} trials, outputs written to {run_dir}; "
@@ -140,6 +156,7 @@ def report_command(args: argparse.Namespace) -> int:
     run.write(recording=not args.no_recording)
     if not args.quiet:
         _summary(run)
+    print_warnings(_front_warnings(run))
     return 0
 
 
@@ -168,26 +185,3 @@ def _resume_command(args: argparse.Namespace, run_dir: Path) -> str:
     if args.workers > 1:
         parts += ["--workers", str(args.workers)]
     return " ".join(parts)
-
-
-def _summary(run: "cf.Run") -> None:
-    from ..evaluation._evaluate import REACHED
-
-    trials = run.trials()
-    front = run.front()
-    failed = [t for t in trials if t.state == "FAIL"]
-    print(f"{len(trials)} trials in {run.path}, {len(front)} Pareto designs:")
-    for d in front:
-        mark = "*" if d.overall else " "
-        urdf = d.urdf_path.relative_to(run.path)
-        print(f" {mark} trial {d.trial:5d}  joints {d.joints}  E_x {d.e_x:.4f} m  E_tau {d.e_tau:.3f} N m  {urdf}")
-    if failed:
-        reason = failed[0].result.reason if failed[0].result is not None else "an exception"
-        print(f"{len(failed)} candidates failed, e.g. trial {failed[0].number}: {reason}")
-    if len({d.joints for d in front}) > 1:
-        print("(* non-dominated across joint counts)")
-    reached = [t for d in front for t in d.result.targets if t.error < REACHED]
-    if front and not reached:
-        best = min(d.e_x for d in front)
-        print(f"No design reaches any target (to {REACHED * 1e3:g} mm; the best E_x is {best:.3g} m over "
-              f"{len(run.task.targets)} targets): the targets may be out of reach from the base box with this catalog.")

@@ -113,14 +113,21 @@ def _design_files(run_dir: Path, task: Task, grammar: Grammar, record: TrialReco
     assembly = build(grammar, record.design)
     document = xacro_document(assembly, task.payload)
     stem = f"designs/trial-{record.number}"
+    # The posture that reaches each target, for a builder who tries it by hand.
+    postures = {f"target {k} at ({', '.join(f'{v:g}' for v in t.position)}) m":
+                {f"joint_{i}": q for i, q in enumerate(t.q, start=1)}
+                for k, t in enumerate(record.result.targets, start=1)}
     files = {f"{stem}.urdf.xacro": document, f"{stem}.urdf": expand_xacro(document),
-             f"{stem}.md": assembly_instructions(document, title=f"{task.name}: trial {record.number}")}
+             f"{stem}.md": assembly_instructions(document, title=f"{task.name}: trial {record.number}",
+                                                 postures=postures)}
     for rel, text in files.items():
         write_atomic(run_dir / rel, text)
     return {"xacro": f"{stem}.urdf.xacro", "urdf": f"{stem}.urdf", "instructions": f"{stem}.md"}
 
 
 def pareto_json(run_dir: Path, task: Task, grammar: Grammar, rows: list[TrialRecord]) -> dict[str, Any]:
+    from ._recommend import recommend, targets_reached
+
     designs = []
     for record, overall in pareto_designs(rows):
         res = record.result
@@ -132,6 +139,7 @@ def pareto_json(run_dir: Path, task: Task, grammar: Grammar, rows: list[TrialRec
             "e_tau": res.e_tau,
             "overall": overall,
             "within_rating": res.within_rating,
+            "targets_reached": targets_reached(record),  # each target's own error below REACHED (1 mm)
             **_collision_json(task, grammar, record),
             **_design_files(run_dir, task, grammar, record),
             "design": record.design.to_json(),
@@ -141,8 +149,10 @@ def pareto_json(run_dir: Path, task: Task, grammar: Grammar, rows: list[TrialRec
                 for t in res.targets
             ],
         })
+    recommended = recommend(rows)
     return {"task": task.name, "catalog": str(grammar.catalog.path), "trials": len(rows),
             "joint_overlap": float(grammar.catalog.joint_overlap), "environment": _environment_json(task),
+            "recommended": None if recommended is None else recommended.to_json(),
             "designs": designs}
 
 
