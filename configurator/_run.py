@@ -25,7 +25,7 @@ if TYPE_CHECKING:
 
     from .evaluation._candidate import CandidateResult
     from .evaluation._design import Design
-    from .results._results import TrialRecord
+    from .results._records import TrialRecord
 
 #: ``stop`` of :func:`solve`: an event, or a function answering "stop now?" after each trial.
 StopSignal = threading.Event | Callable[[], bool]
@@ -110,13 +110,13 @@ class Run:
 
     def trials(self) -> list["TrialRecord"]:
         """Every finished trial, in trial-number order."""
-        from .results._results import records
+        from .results._records import records
 
         return records(self.study, self.task.within_rating)
 
     def front(self) -> list[FrontDesign]:
         """The feasible non-dominated designs of each joint count, by joint count and then E_x."""
-        from .results._results import pareto_designs
+        from .results._records import pareto_designs
 
         return [
             FrontDesign(r.number, r.joints, r.result.e_x, r.result.e_tau, overall, r.result.within_rating, r.design,
@@ -230,7 +230,7 @@ def solve(
 
         raise ConfiguratorError(f"workers >= 1 must hold, got workers={workers}")
     # No mkdir here: the run folder appears once the storage opened, so a database error leaves nothing.
-    from .results._results import record_of
+    from .results._records import record_of
 
     def record_of_trial(trial: "optuna.trial.FrozenTrial") -> "TrialRecord":
         return record_of(trial, task.within_rating)

@@ -40,7 +40,7 @@ class Progress:
             self.bar = tqdm(total=total, unit="trial", dynamic_ncols=True, file=sys.stderr)
 
     def __call__(self, row: "cf.TrialRecord") -> None:
-        from ..results._results import pareto_designs
+        from ..results._records import pareto_designs
 
         self.done += 1
         if row.feasible:

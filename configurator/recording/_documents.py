@@ -6,7 +6,7 @@ from typing import Sequence
 
 from ..evaluation._evaluate import REACHED as REACHED_TOLERANCE
 from ..results._recommend import RULE, targets_reached
-from ..results._results import TrialRecord
+from ..results._records import TrialRecord
 from ..task._task import Task
 from ._front import opening_design, reaches_every_target
 from ._scene import PARETO_TIMELINE, TIMELINE

@@ -17,7 +17,7 @@ import numpy as np
 
 from ..results._pareto import hypervolume, non_dominated
 from ..results._recommend import choose, final_front, reaches_every_target  # noqa: F401 (read from here)
-from ..results._results import TrialRecord
+from ..results._records import TrialRecord
 
 #: Margin around the front in the plot, as a fraction of its extent per axis.
 PLOT_MARGIN = 0.1

@@ -6,7 +6,7 @@ import rerun as rr
 
 from grammar import Grammar
 
-from ..results._results import TrialRecord
+from ..results._records import TrialRecord
 from ..task._task import Task
 from . import _layout as L
 from ._front import Window

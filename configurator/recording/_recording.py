@@ -29,7 +29,7 @@ from grammar import Derivation, Grammar, GrammarError
 from ..evaluation._candidate import CandidateResult, build
 from ..evaluation._design import Design
 from ..evaluation._evaluate import REACHED as REACHED_TOLERANCE
-from ..results._results import TrialRecord, records
+from ..results._records import TrialRecord, records
 from ..task._task import Task
 from .._files import RECORDING_NAME
 from . import _layout as L

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 from typing import Sequence
 
 from ..evaluation._evaluate import REACHED
-from ._results import TrialRecord, pareto_designs
+from ._records import TrialRecord, pareto_designs
 
 #: The rule in words (the module docstring), as the outputs state it.
 RULE = (f"the least E_tau among the front's designs that reach every target within {1000 * REACHED:g} mm "

@@ -22,7 +22,7 @@ from grammar._reach import reach_bound
 
 from ..evaluation._evaluate import REACHED
 from ..task._task import Task
-from ._results import TrialRecord, pareto_designs
+from ._records import TrialRecord, pareto_designs
 
 
 def _where(k: int, position: Sequence[float]) -> str:
