@@ -7,10 +7,12 @@ function; it happens once per machine and key, never per candidate.
 
 Cache: ``$CONFIGURATOR_CACHE`` if set, else ``$XDG_CACHE_HOME/configurator`` (default
 ``~/.cache/configurator``), sub-folder ``casadi``. A file's name carries a hash of the CasADi
-version, the source of the modules that build the expressions, the compiler command and the
-function's own key, so editing the code or upgrading CasADi rebuilds instead of loading a stale
-library. Several processes may start at once: one holds a file lock on the entry (:mod:`configurator._lock`) and
-compiles into a temporary file that it renames into place (``os.replace`` is atomic), the others
+version, the machine, the compiler command and the generated C source itself, so anything that
+changes the function (the code that builds it, a constant baked into it such as grammar's
+``GRAVITY``, a size or an iteration count) or upgrading CasADi rebuilds instead of loading a
+stale library; the expressions are built (milliseconds) in every process to find the key.
+Several processes may start at once: one holds a file lock on the entry
+(:mod:`configurator._lock`) and compiles into a temporary file that it renames into place (``os.replace`` is atomic), the others
 wait on the lock and then load the finished file; a reader never sees a half-written library.
 
 ``CONFIGURATOR_JIT=0`` uses the uncompiled function (slower, same numbers); so does a missing
@@ -40,7 +42,6 @@ import numpy as np
 from .._lock import file_lock
 
 _COMPILER = ["gcc", "-O2", "-shared", "-fPIC"]
-_SOURCES = ("_kinematics.py", "_lm.py", "_compile.py")
 _loaded: dict[str, ca.Function] = {}
 
 
@@ -53,15 +54,19 @@ def cache_dir() -> Path:
     return Path(xdg) / "configurator" / "casadi"
 
 
-def _source_hash(key: str) -> str:
+def _code(name: str, function: ca.Function) -> str:
+    """The C source of ``function`` as it is compiled."""
+    cg = ca.CodeGenerator(f"{name}.c", {"with_header": False})
+    cg.add(function)
+    return cg.dump()
+
+
+def _code_hash(code: str) -> str:
     h = hashlib.sha256()
     h.update(ca.__version__.encode())
     h.update(platform.machine().encode())
     h.update(" ".join(_COMPILER).encode())
-    here = Path(__file__).resolve().parent
-    for name in _SOURCES:
-        h.update((here / name).read_bytes())
-    h.update(key.encode())
+    h.update(code.encode())
     return h.hexdigest()[:16]
 
 
@@ -70,33 +75,37 @@ def jit_enabled() -> bool:
     return os.environ.get("CONFIGURATOR_JIT", "1") != "0"
 
 
-def compiled(name: str, key: str, build: Callable[[], ca.Function]) -> ca.Function:
+def compiled(name: str, build: Callable[[], ca.Function]) -> ca.Function:
     """The function ``build()`` returns (its name must be ``name``), compiled and cached.
+
+    ``build`` runs every time (tens of milliseconds): the cache key is a hash of the C source it
+    generates, so any number baked into the expressions (gravity, iteration counts, sizes) or a
+    change anywhere in the code that builds them selects another library.
 
     Args:
         name: the function's name, also the C symbol; a valid C identifier.
-        key: everything besides the source that changes the function (sizes, iteration counts).
-        build: makes the CasADi function; called only when the library is not cached.
+        build: makes the CasADi function.
     """
-    tag = f"{name}-{_source_hash(key)}"
+    function = build()
+    if not jit_enabled():
+        return function
+    if shutil.which(_COMPILER[0]) is None:
+        warnings.warn(f"configurator: no {_COMPILER[0]} on PATH; using the slower uncompiled {name}")
+        return function
+    code = _code(name, function)
+    tag = f"{name}-{_code_hash(code)}"
     if tag in _loaded:
         return _loaded[tag]
-    if not jit_enabled():
-        function = build()
-    elif shutil.which(_COMPILER[0]) is None:
-        warnings.warn(f"configurator: no {_COMPILER[0]} on PATH; using the slower uncompiled {name}")
-        function = build()
-    else:
-        try:
-            function = ca.external(name, str(_library(name, tag, build)))
-        except (OSError, RuntimeError, subprocess.CalledProcessError) as exc:
-            warnings.warn(f"configurator: compiling {name} failed ({exc}); using the slower uncompiled function")
-            function = build()
-    _loaded[tag] = function
-    return function
+    try:
+        loaded = ca.external(name, str(_library(tag, code)))
+    except (OSError, RuntimeError, subprocess.CalledProcessError) as exc:
+        warnings.warn(f"configurator: compiling {name} failed ({exc}); using the slower uncompiled function")
+        return function
+    _loaded[tag] = loaded
+    return loaded
 
 
-def _library(name: str, tag: str, build: Callable[[], ca.Function]) -> Path:
+def _library(tag: str, code: str) -> Path:
     folder = cache_dir()
     folder.mkdir(parents=True, exist_ok=True)
     target = folder / f"{tag}.so"
@@ -105,18 +114,15 @@ def _library(name: str, tag: str, build: Callable[[], ca.Function]) -> Path:
     # Whoever gets the lock first compiles; the rest find the file when they get it.
     with file_lock(folder / f"{tag}.lock"):
         if not target.exists():
-            _compile(name, build(), target)
+            _compile(code, target)
     return target
 
 
-def _compile(name: str, function: ca.Function, target: Path) -> None:
+def _compile(code: str, target: Path) -> None:
     with tempfile.TemporaryDirectory(dir=target.parent, prefix=".build-") as tmp:
-        cg = ca.CodeGenerator(f"{name}.c", {"with_header": False})
-        cg.add(function)
-        cg.generate(tmp + os.sep)
-        library = Path(tmp) / f"{name}.so"
-        subprocess.run([*_COMPILER, "-o", str(library), str(Path(tmp) / f"{name}.c"), "-lm"],
-                       check=True, capture_output=True)
+        source, library = Path(tmp) / "function.c", Path(tmp) / "function.so"
+        source.write_text(code)
+        subprocess.run([*_COMPILER, "-o", str(library), str(source), "-lm"], check=True, capture_output=True)
         os.replace(library, target)
 
 

@@ -142,15 +142,24 @@ def _references(targets: list[Target], weight: float) -> tuple[np.ndarray, bool]
 
 
 _calls: dict[tuple, BatchCall] = {}
+CHUNK = 256  #: samples per call of a mapped solver: at most CHUNK mapped sizes per solver, whatever the task
+
+
+def _call(key: tuple, batch: int) -> BatchCall:
+    call = _calls.get(key + (batch,))
+    if call is None:
+        call = _calls[key + (batch,)] = BatchCall(solver_function(*key), batch, per_sample=2)
+    return call
 
 
 def _run(key: tuple, batch: int, q0: np.ndarray, ref: np.ndarray, shared: list) -> dict[str, np.ndarray]:
     """Evaluate the solver ``key`` (arguments of :func:`solver_function`) on ``batch`` samples;
-    results one row per sample, split by :func:`configurator._lm.layout`."""
-    call = _calls.get(key + (batch,))
-    if call is None:
-        call = _calls[key + (batch,)] = BatchCall(solver_function(*key), batch, per_sample=2)
-    out = call(q0, ref, *shared)
+    results one row per sample, split by :func:`configurator._lm.layout`.
+
+    The samples go ``CHUNK`` at a time (the last call takes the rest): the mapped functions and
+    their buffers, kept for reuse, stay bounded however many targets and starts a task has."""
+    out = np.concatenate([_call(key, min(CHUNK, batch - k))(q0[:, k : k + CHUNK], ref[:, k : k + CHUNK], *shared)
+                          for k in range(0, batch, CHUNK)])
     result = {name: out[:, part] for name, part in layout(q0.shape[0]).items()}
     result["rho"], result["gap"] = result["rho"][:, 0], result["gap"][:, 0]
     return result

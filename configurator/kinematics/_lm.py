@@ -212,5 +212,4 @@ def solver_function(dof: int, oriented: bool, phase: str, counts: tuple[int, ...
     """
     # Counts in the name too: two libraries in one process must not export the same symbols.
     name = f"ik_{phase}_{'pose' if oriented else 'pos'}_{dof}_" + "_".join(map(str, counts))
-    key = f"{dof}:{oriented}:{phase}:{counts}"
-    return compiled(name, key, lambda: _build(dof, oriented, phase, counts, name))
+    return compiled(name, lambda: _build(dof, oriented, phase, counts, name))

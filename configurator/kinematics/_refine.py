@@ -23,17 +23,17 @@ moment are polynomials of degree <= 4). Packing the chain at ``DEGREE + 1`` leng
 polynomials exactly; a part whose dependence is not such a polynomial (a fixed mass spread over
 growing boxes) keeps its length and only the base is refined. Inertia does not enter static torque.
 
-The residual and its Jacobian are one CasADi function compiled once per (joints, targets)
-(:mod:`configurator.kinematics._compile`); the LM steps run in numpy (a dense solve of 30-40
-unknowns). Orientation targets are left to the IK: the refinement runs on position-only tasks.
+One target's residual and its Jacobian are one CasADi function compiled once per joint count
+(:mod:`configurator.kinematics._compile`) and mapped over the targets in chunks; the LM steps run
+in numpy, solving the normal equations densely for a few targets and through the Schur complement
+of the posture blocks for many (:func:`_step`), so compiling, memory and time per step stay
+linear in the number of targets. Orientation targets are left to the IK: the refinement runs on position-only tasks.
 """
 
 from __future__ import annotations
 
-import hashlib
 from dataclasses import dataclass
 from functools import lru_cache
-from pathlib import Path
 from typing import Callable
 
 import casadi as ca
@@ -137,12 +137,22 @@ def owner_index(dof: int) -> np.ndarray:
     return owner
 
 
-def _build(dof: int, targets: int, name: str) -> ca.Function:
-    """``(x, P0, C, base0, refs, w) -> (r, J)``; x = [b (3); u (N); q_1 .. q_T (N each)]."""
-    x = ca.SX.sym("x", 3 + dof + targets * dof)
+CHUNK = 64  #: targets per call of the mapped per-target function (bounds its buffers, not the task)
+
+
+def _build(dof: int, name: str) -> ca.Function:
+    """``(q, ref, xg, P0, C, base0, w) -> [r; vec(J)]`` of one target.
+
+    ``xg = [b (3); u (N)]`` are the shared unknowns, ``q`` (N) the target's posture, ``ref`` (3)
+    its position; ``r = [p_world_ee - ref; sqrt(w) tau]`` (3 + N) and ``J = dr/d[xg; q]``
+    ((3 + N) x (3 + 2N), dense). A target's residual depends on no other target's posture, so
+    this one function, mapped over the targets, gives the whole problem's Jacobian block by block.
+    """
+    q, ref = ca.SX.sym("q", dof), ca.SX.sym("ref", 3)
+    xg = ca.SX.sym("xg", 3 + dof)
     P0, C = ca.SX.sym("P0", param_size(dof)), ca.SX.sym("C", param_size(dof), DEGREE)
-    base0, refs, w = ca.SX.sym("base0", 3), ca.SX.sym("refs", 3, targets), ca.SX.sym("w")
-    b, u = x[0:3], x[3 : 3 + dof]
+    base0, w = ca.SX.sym("base0", 3), ca.SX.sym("w")
+    b, u = xg[0:3], xg[3 : 3 + dof]
     owner = owner_index(dof)
     entries = []
     for e in range(param_size(dof)):
@@ -152,30 +162,46 @@ def _build(dof: int, targets: int, name: str) -> ca.Function:
         if 9 <= e < 12:
             value = value + b[e - 9] - base0[e - 9]
         entries.append(value)
-    params = ca.vertcat(*entries)
-    rows = []
-    for t in range(targets):
-        q = x[3 + dof + t * dof : 3 + dof + (t + 1) * dof]
-        expr = chain_expr(q, params)
-        rows += [expr.p_world_ee - refs[:, t], ca.sqrt(w) * expr.tau]
-    r = ca.vertcat(*rows)
+    expr = chain_expr(q, ca.vertcat(*entries))
+    r = ca.vertcat(expr.p_world_ee - ref, ca.sqrt(w) * expr.tau)
+    J = ca.densify(ca.jacobian(r, ca.vertcat(xg, q)))
     # One stacked dense output, read through BatchCall's bound buffers (no DM conversions).
-    return ca.Function(name, [x, P0, C, base0, refs, w], [ca.vertcat(r, ca.vec(ca.densify(ca.jacobian(r, x))))])
-
-
-_SOURCE = hashlib.sha256(Path(__file__).read_bytes()).hexdigest()[:12]
+    return ca.Function(name, [q, ref, xg, P0, C, base0, w], [ca.vertcat(r, ca.vec(J))])
 
 
 @lru_cache(maxsize=None)
-def residual_function(dof: int, targets: int) -> Callable[..., tuple[np.ndarray, np.ndarray]]:
-    """``f(x, P0, C, base0, refs, w) -> (r, J)`` of :func:`_build`, compiled once per (joints, targets)."""
-    name = f"refine_{dof}_{targets}"
-    call = BatchCall(compiled(name, f"{dof}:{targets}:{_SOURCE}", lambda: _build(dof, targets, name)), 1, per_sample=1)
-    rows, cols = targets * (3 + dof), 3 + dof + targets * dof
+def _target_function(dof: int) -> ca.Function:
+    name = f"refine_target_{dof}"
+    return compiled(name, lambda: _build(dof, name))
 
-    def f(*inputs: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
-        out = call(*inputs)[0]
-        return out[:rows], out[rows:].reshape(cols, rows).T
+
+@lru_cache(maxsize=None)
+def _mapped(dof: int, batch: int) -> BatchCall:
+    return BatchCall(_target_function(dof), batch, per_sample=2)
+
+
+def residual_function(dof: int, targets: int) -> Callable[..., tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """``f(x, P0, C, base0, refs, w) -> (r, Jg, Jq)`` for ``targets`` targets.
+
+    ``x = [b (3); u (N); q_1 .. q_T (N each)]``, refs (3, T) [m]. ``r`` (T (3 + N),) stacks per
+    target ``[p_world_ee - ref; sqrt(w) tau]``; ``Jg`` (T, 3 + N, 3 + N) is each target's block
+    of dr/d[b; u] and ``Jq`` (T, 3 + N, N) of dr/dq_t (the full Jacobian is zero elsewhere).
+    The per-target function is compiled once per joint count and evaluated ``CHUNK`` targets a
+    call, so neither compiling nor memory grows with the number of targets.
+    """
+    n, m, g = dof, 3 + dof, 3 + dof
+    whole, rest = divmod(targets, CHUNK)
+    calls = [(k * CHUNK, _mapped(n, CHUNK)) for k in range(whole)]
+    if rest:
+        calls.append((whole * CHUNK, _mapped(n, rest)))
+
+    def f(x: np.ndarray, P0: np.ndarray, C: np.ndarray, base0: np.ndarray, refs: np.ndarray,
+          w: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        xg, q = x[:g], x[g:].reshape(targets, n)
+        out = np.concatenate([call(q[k : k + call.batch].T, refs[:, k : k + call.batch], xg, P0, C, base0, w)
+                              for k, call in calls])
+        J = out[:, m:].reshape(targets, g + n, m).transpose(0, 2, 1)  # column-major per target
+        return out[:, :m].reshape(-1), J[:, :, :g], J[:, :, g:]
 
     return f
 
@@ -224,35 +250,34 @@ def _huber(r: np.ndarray, position_rows: np.ndarray, knee: float) -> tuple[float
     return cost, weights
 
 
+#: Up to this many unknowns (3 + N + T N) a step solves the dense normal equations: the fewest
+#: numpy calls, and exactly the numbers of the refinement before issue 19 on every example (at
+#: most 9 targets at 6 joints: 63). Beyond, by blocks: single-threaded the dense step costs about
+#: the same at 51-81 unknowns and 3-4x more at 126-186; on a loaded machine OpenBLAS's threads
+#: made it 25 ms at 81 against 0.7 ms by blocks.
+DENSE_UNKNOWNS = 64
+
+
 def _lm(f: Callable, x: np.ndarray, lo: np.ndarray, hi: np.ndarray, options: RefineOptions,
         position_rows: np.ndarray) -> tuple[np.ndarray, float]:
     """Projected Levenberg-Marquardt within [lo, hi] (as configurator._lm) on the cost of
-    :func:`_huber`, reweighted after every accepted step (IRLS)."""
+    :func:`_huber`, reweighted after every accepted step (IRLS); each step from :func:`_step`."""
     knee = options.knee
-    r, J = f(x)
+    r, Jg, Jq = f(x)
     cost, s = _huber(r, position_rows, knee)
     lam = 1e-3
     for _ in range(options.iterations):
-        root = np.sqrt(s)
-        rw, Jw = r * root, J * root[:, None]
-        g = Jw.T @ rw
-        held = ((x <= lo) & (g > 0)) | ((x >= hi) & (g < 0)) | (lo == hi)
-        H = Jw.T @ Jw
-        H[held, :] = 0.0
-        H[:, held] = 0.0
-        scale = np.trace(H) / max(1, np.count_nonzero(~held)) + 1e-12
-        H[np.diag_indices_from(H)] += lam * scale + held
         try:
-            dx = np.linalg.solve(H, -np.where(held, 0.0, g))
+            dx = _step(r, s, Jg, Jq, x, lo, hi, lam)
         except np.linalg.LinAlgError:
             lam *= 4
             continue
         x_new = np.clip(x + dx, lo, hi)
-        r_new, J_new = f(x_new)
+        r_new, Jg_new, Jq_new = f(x_new)
         cost_new, s_new = _huber(r_new, position_rows, knee)
         if cost_new < cost:
             gain = cost - cost_new
-            x, r, J, cost, s, lam = x_new, r_new, J_new, cost_new, s_new, max(lam / 3, 1e-12)
+            x, r, Jg, Jq, cost, s, lam = x_new, r_new, Jg_new, Jq_new, cost_new, s_new, max(lam / 3, 1e-12)
             if gain < options.tolerance * (cost + gain) or cost < options.floor:
                 break
         else:
@@ -260,6 +285,63 @@ def _lm(f: Callable, x: np.ndarray, lo: np.ndarray, hi: np.ndarray, options: Ref
             if lam >= 1e8:
                 break
     return x, cost
+
+
+def _held(x: np.ndarray, grad: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """Unknowns at a bound whose gradient points out of the box, and fixed ones: they do not move."""
+    return ((x <= lo) & (grad > 0)) | ((x >= hi) & (grad < 0)) | (lo == hi)
+
+
+def _step(r: np.ndarray, s: np.ndarray, Jg: np.ndarray, Jq: np.ndarray, x: np.ndarray, lo: np.ndarray,
+          hi: np.ndarray, lam: float) -> np.ndarray:
+    """The projected, damped Gauss-Newton step of the row-weighted (``s``) least squares: held
+    unknowns leave the system (rows and columns, unit diagonal), the rest solve
+    ``(H + lam scale I) dx = -g`` with ``H = J^T S J``, ``g = J^T S r``, scale the mean free
+    diagonal of H. Raises LinAlgError when that system is singular.
+
+    The Jacobian is zero outside the blocks ``Jg`` (shared unknowns) and ``Jq`` (each target's
+    posture), so H has an arrow structure. Small systems (``DENSE_UNKNOWNS``) are solved densely;
+    larger ones block by block through the Schur complement of the posture blocks: the same step,
+    in time and memory linear in the targets.
+    """
+    T, m, g = Jg.shape
+    n = Jq.shape[2]
+    if x.size <= DENSE_UNKNOWNS:
+        J = np.zeros((T * m, x.size), order="F")  # the layout the dense Jacobian had: same BLAS sums
+        J[:, :g] = Jg.reshape(T * m, g)
+        for t in range(T):
+            J[t * m : (t + 1) * m, g + t * n : g + (t + 1) * n] = Jq[t]
+        root = np.sqrt(s)
+        rw, Jw = r * root, J * root[:, None]
+        grad = Jw.T @ rw
+        held = _held(x, grad, lo, hi)
+        H = Jw.T @ Jw
+        H[held, :] = 0.0
+        H[:, held] = 0.0
+        scale = np.trace(H) / max(1, np.count_nonzero(~held)) + 1e-12
+        H[np.diag_indices_from(H)] += lam * scale + held
+        return np.linalg.solve(H, -np.where(held, 0.0, grad))
+    root = np.sqrt(s).reshape(T, m, 1)
+    rw, Jgw, Jqw = (r.reshape(T, m, 1) * root)[:, :, 0], Jg * root, Jq * root
+    grad_g = np.einsum("tmi,tm->i", Jgw, rw)
+    grad_q = np.einsum("tmi,tm->ti", Jqw, rw)
+    held = _held(x, np.concatenate([grad_g, grad_q.ravel()]), lo, hi)
+    free_g, free_q = ~held[:g], ~held[g:].reshape(T, n)
+    flat = Jgw.reshape(T * m, g)
+    Hgg = (flat.T @ flat) * (free_g[:, None] & free_g[None, :])
+    Hgq = np.matmul(Jgw.transpose(0, 2, 1), Jqw) * (free_g[None, :, None] & free_q[:, None, :])  # (T, g, n)
+    Hqq = np.matmul(Jqw.transpose(0, 2, 1), Jqw) * (free_q[:, :, None] & free_q[:, None, :])  # (T, n, n)
+    scale = (np.trace(Hgg) + np.einsum("tii->", Hqq)) / max(1, np.count_nonzero(~held)) + 1e-12
+    Hgg[np.diag_indices(g)] += lam * scale + ~free_g
+    Hqq[:, np.arange(n), np.arange(n)] += lam * scale + ~free_q
+    rhs_g, rhs_q = -np.where(free_g, grad_g, 0.0), -np.where(free_q, grad_q, 0.0)
+    # Eliminate each target's posture (Hqq_t^-1 [Hqg_t, rhs_q_t]), solve the shared unknowns'
+    # Schur complement, then substitute back.
+    solved = np.linalg.solve(Hqq, np.concatenate([Hgq.transpose(0, 2, 1), rhs_q[:, :, None]], axis=2))
+    schur = Hgg - np.einsum("tin,tnj->ij", Hgq, solved[:, :, :g])
+    dx_g = np.linalg.solve(schur, rhs_g - np.einsum("tin,tn->i", Hgq, solved[:, :, g]))
+    dx_q = solved[:, :, g] - solved[:, :, :g] @ dx_g
+    return np.concatenate([dx_g, dx_q.ravel()])
 
 
 def refine_continuous(chain: SerialChain, chain_at: Callable[[tuple, tuple], SerialChain],

@@ -230,3 +230,18 @@ def test_exception_inside_the_solver_is_a_failed_evaluation(monkeypatch):
 
     monkeypatch.setattr(_evaluate, "solve_ik", boom)
     _assert_failed(evaluate(_chain(GENERAL, YAW_3PITCH, 0.0), [[0.3, 0.1, 0.2]]), "RuntimeError", "something broke")
+
+
+def test_many_targets_in_chunks_give_what_each_target_gets_alone(monkeypatch: pytest.MonkeyPatch) -> None:
+    # 40 targets x 8 starts = 320 samples in calls of 100 (100, 100, 100, 20) on a redundant arm
+    # (torque phase on): without a posture check each target's result depends on nothing else.
+    monkeypatch.setattr(_ik, "CHUNK", 100)
+    chain = _chain(GENERAL, YAW_3PITCH, 0.3)
+    _, x = _fk_targets(chain, 40, 11)
+    x[::5] += 2.0  # some out of reach
+    together = solve_ik(chain, [Target(p) for p in x])
+    for k, p in enumerate(x):
+        alone = solve_ik(chain, [Target(p)])
+        np.testing.assert_array_equal(together.q[k], alone.q[0])
+        np.testing.assert_array_equal(together.tau[k], alone.tau[0])
+    assert np.sum(together.position_error < 1e-6) >= 30 and np.all(together.position_error[::5] > 1.0)

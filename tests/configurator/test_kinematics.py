@@ -158,3 +158,57 @@ def test_compiled_and_uncompiled_functions_give_the_same_numbers(jit: str):
     here: dict = {}
     exec(_CHILD_VALUES, here)  # the same computation in this process (compiled)
     np.testing.assert_allclose(eval(out.stdout), here["values"], atol=1e-10)
+
+
+@pytest.fixture
+def fresh_compiled(monkeypatch: pytest.MonkeyPatch, tmp_path: Path):
+    """The compiled functions of this process forgotten (also afterwards, so that nothing built
+    under a patched constant outlives the test), the disk cache in ``tmp_path``, the JIT on."""
+    from configurator.kinematics import _compile, _ik, _lm, _refine
+
+    def forget() -> None:
+        _compile._loaded.clear()
+        _ik._calls.clear()
+        _lm.solver_function.cache_clear()
+        _refine._target_function.cache_clear()
+        _refine._mapped.cache_clear()
+
+    monkeypatch.setenv("CONFIGURATOR_CACHE", str(tmp_path))
+    monkeypatch.delenv("CONFIGURATOR_JIT", raising=False)
+    forget()
+    yield forget
+    monkeypatch.undo()
+    forget()
+
+
+def test_a_constant_baked_into_the_compiled_code_selects_another_library(fresh_compiled, monkeypatch, tmp_path):
+    """The cache key is the generated C: gravity doubled (a number the expressions bake in, read
+    from grammar) compiles new libraries whose torques are doubled; unchanged, the cached ones load."""
+    from configurator import Target, solve_ik
+    from configurator.kinematics._ik import IKOptions
+
+    _, chain, _ = _random_case("actuator_module", 3, 3, 0.5)
+    q = np.random.default_rng(6).uniform(chain.lower, chain.upper, (4, 3))
+    targets = [Target(chain.T_world_ee(p)[:3, 3]) for p in q]
+    plain = IKOptions(torque_weight=0.0)  # postures by accuracy alone: the same at any gravity
+
+    def libraries() -> set[str]:
+        return {f.name for f in (tmp_path / "casadi").iterdir() if f.suffix == ".so"}
+
+    first = solve_ik(chain, targets, plain)
+    built = libraries()
+    assert built and all(n.startswith("ik_plain_pos_3_") for n in built)
+    np.testing.assert_allclose(first.tau, [chain.gravity_torque(p) for p in first.q], atol=1e-9)
+    fresh_compiled()
+    again = solve_ik(chain, targets, plain)
+    assert libraries() == built  # same code, same key: loaded from the cache, nothing compiled
+    np.testing.assert_array_equal(again.tau, first.tau)
+
+    fresh_compiled()
+    monkeypatch.setattr(kin, "GRAVITY", 2.0 * np.asarray(grammar.GRAVITY))
+    doubled = solve_ik(chain, targets, plain)
+    new = libraries() - built
+    assert {n.split("-")[0] for n in new} == {n.split("-")[0] for n in built}  # same functions, new keys
+    np.testing.assert_allclose(doubled.q, first.q, atol=1e-12)
+    np.testing.assert_allclose(doubled.tau, 2.0 * first.tau, rtol=1e-9, atol=1e-9)
+    assert np.abs(first.tau).max() > 0.1

@@ -10,7 +10,9 @@ import pytest
 
 import configurator as cf
 from configurator.evaluation._candidate import refine_design
-from configurator.kinematics._refine import KNEE, LengthModel, RefineOptions, residual_function
+from configurator.kinematics import _refine
+from configurator.kinematics._kinematics import torque_scale
+from configurator.kinematics._refine import KNEE, LengthModel, RefineOptions, refine, residual_function
 from grammar import Derivation, Grammar, load_catalog
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -41,7 +43,8 @@ def test_the_length_model_reproduces_the_grammars_chains_and_torques() -> None:
         c = chain(lo + u * (hi - lo), base)
         q = rng.uniform(c.lower, c.upper)
         ref = rng.uniform(-1, 1, size=3)
-        r, J = f(np.concatenate([base, u, q]), model.P0, model.C, base0, ref[:, None], 1.0)
+        r, J, _ = f(np.concatenate([base, u, q]), model.P0, model.C, base0, ref[:, None], 1.0)
+        J = J[0]
         assert r[:3] == pytest.approx(c.T_world_ee(q)[:3, 3] - ref, abs=1e-9)
         assert r[3:] == pytest.approx(c.gravity_torque(q), abs=1e-9)
         # The Jacobian against central differences of the grammar's chains in each length.
@@ -142,3 +145,92 @@ def test_the_search_s_torque_weights_reach_the_low_torque_end_of_a_trade_off() -
     assert result.feasible
     assert result.e_x < 0.25 and result.e_tau < 1.0, (result.e_x, result.e_tau)
     assert sum(t.error < 0.01 for t in result.targets) == 3
+
+
+def _dense_lm(f, x, lo, hi, options, position_rows):
+    """The refinement's LM as it was before issue 19, on the dense Jacobian of all targets at
+    once (one ``np.linalg.solve`` of the whole damped normal equations): the reference."""
+    r, J = f(x)
+    cost, s = _refine._huber(r, position_rows, options.knee)
+    lam = 1e-3
+    for _ in range(options.iterations):
+        root = np.sqrt(s)
+        rw, Jw = r * root, J * root[:, None]
+        g = Jw.T @ rw
+        held = ((x <= lo) & (g > 0)) | ((x >= hi) & (g < 0)) | (lo == hi)
+        H = Jw.T @ Jw
+        H[held, :] = 0.0
+        H[:, held] = 0.0
+        scale = np.trace(H) / max(1, np.count_nonzero(~held)) + 1e-12
+        H[np.diag_indices_from(H)] += lam * scale + held
+        x_new = np.clip(x + np.linalg.solve(H, -np.where(held, 0.0, g)), lo, hi)
+        r_new, J_new = f(x_new)
+        cost_new, s_new = _refine._huber(r_new, position_rows, options.knee)
+        if cost_new < cost:
+            gain = cost - cost_new
+            x, r, J, cost, s, lam = x_new, r_new, J_new, cost_new, s_new, max(lam / 3, 1e-12)
+            if gain < options.tolerance * (cost + gain) or cost < options.floor:
+                break
+        else:
+            lam = min(lam * 4, 1e8)
+            if lam >= 1e8:
+                break
+    return x, cost
+
+
+@pytest.mark.parametrize("dense_unknowns", [0, 10**6])
+def test_the_refinement_by_blocks_equals_the_dense_normal_equations(monkeypatch: pytest.MonkeyPatch,
+                                                                     dense_unknowns: int) -> None:
+    # 40 targets in chunks of 16, 16 and 8 (the mapped per-target function), the normal equations
+    # solved by blocks (and, for the other case, densely in the refinement's own dense step), against the same problem built target by target (one call of the
+    # single-target function each) into one dense Jacobian and solved densely.
+    task, g = _target3()
+    links = ("link_pz/origin/axis_x90", "link_nx/origin/axis_y0", "link_py/origin/axis_z270", "link_px@origin")
+    base0 = np.array([0.0, 0.0, -0.3])
+    lo_l, hi_l = 0.1, 0.6
+
+    def chain(lengths, base):
+        return cf.build(g, cf.Design(Derivation("axis_y90", links, tuple(lengths)), tuple(base))).chain().with_payload(0.2)
+
+    proposed = chain([0.3] * 4, base0)
+    model = LengthModel(lambda u: chain([lo_l + u * (hi_l - lo_l)] * 4, base0), base0, [True] * 4, proposed)
+    rng = np.random.default_rng(1)
+    q_true = rng.uniform(proposed.lower, proposed.upper, (40, 4))
+    targets = np.array([chain([0.4] * 4, base0 + 0.1).T_world_ee(q)[:3, 3] for q in q_true])
+    targets += rng.normal(scale=0.02, size=targets.shape)  # some out of reach: both Huber branches
+    n, T, m = 4, len(targets), 7
+    u0 = np.full(n, 0.4)
+    box = np.array([[-0.5, 0.5], [-0.5, 0.5], [-0.5, 0.0]])
+    q0 = np.clip(q_true + rng.normal(scale=0.3, size=q_true.shape), proposed.lower, proposed.upper)
+    weight, options = 1e-3, RefineOptions()
+
+    monkeypatch.setattr(_refine, "CHUNK", 16)
+    monkeypatch.setattr(_refine, "DENSE_UNKNOWNS", dense_unknowns)
+    found = refine(model, proposed, targets, [q0], box, u0, weight, options)
+
+    single = _refine._target_function(n)
+    w = weight / torque_scale(proposed) ** 2
+
+    def dense(x):
+        r, J = np.zeros(T * m), np.zeros((T * m, 3 + n + T * n))
+        for t in range(T):
+            q = x[3 + n + t * n : 3 + n + (t + 1) * n]
+            out = np.array(single(q, targets[t], x[: 3 + n], model.P0, model.C, base0, w)).ravel()
+            Jt = out[m:].reshape(3 + 2 * n, m).T
+            r[t * m : (t + 1) * m] = out[:m]
+            J[t * m : (t + 1) * m, : 3 + n] = Jt[:, : 3 + n]
+            J[t * m : (t + 1) * m, 3 + n + t * n : 3 + n + (t + 1) * n] = Jt[:, 3 + n :]
+        return r, J
+
+    lo = np.concatenate([box[:, 0], np.zeros(n), np.tile(proposed.lower, T)])
+    hi = np.concatenate([box[:, 1], np.ones(n), np.tile(proposed.upper, T)])
+    x0 = np.clip(np.concatenate([base0, u0, q0.ravel()]), lo, hi)
+    rows = np.tile(np.r_[np.ones(3, dtype=bool), np.zeros(n, dtype=bool)], T)
+    x_ref, cost_ref = _dense_lm(dense, x0, lo, hi, options, rows)
+
+    start_cost = _refine._huber(dense(x0)[0], rows, options.knee)[0]
+    assert cost_ref < 0.5 * start_cost  # the problem is not solved at the start
+    assert found.cost == pytest.approx(cost_ref, rel=1e-9)
+    np.testing.assert_allclose(found.base_xyz, x_ref[:3], atol=1e-9)
+    np.testing.assert_allclose(found.lengths, x_ref[3 : 3 + n], atol=1e-9)
+    np.testing.assert_allclose(found.q, x_ref[3 + n :].reshape(T, n), atol=1e-8)
