@@ -12,8 +12,9 @@ changes the function (the code that builds it, a constant baked into it such as 
 ``GRAVITY``, a size or an iteration count) or upgrading CasADi rebuilds instead of loading a
 stale library; the expressions are built (milliseconds) in every process to find the key.
 Several processes may start at once: one holds a file lock on the entry
-(:mod:`configurator._lock`) and compiles into a temporary file that it renames into place (``os.replace`` is atomic), the others
-wait on the lock and then load the finished file; a reader never sees a half-written library.
+(:mod:`configurator._lock`) and compiles into a temporary file that it renames into place
+(``os.replace`` is atomic), the others wait on the lock and then load the finished file; a
+reader never sees a half-written library.
 
 ``CONFIGURATOR_JIT=0`` uses the uncompiled function (slower, same numbers); so does a missing
 compiler or a failed compilation, with a warning.

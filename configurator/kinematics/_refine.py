@@ -198,8 +198,8 @@ def residual_function(dof: int, targets: int) -> Callable[..., tuple[np.ndarray,
     def f(x: np.ndarray, P0: np.ndarray, C: np.ndarray, base0: np.ndarray, refs: np.ndarray,
           w: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         xg, q = x[:g], x[g:].reshape(targets, n)
-        out = np.concatenate([call(q[k : k + call.batch].T, refs[:, k : k + call.batch], xg, P0, C, base0, w)
-                              for k, call in calls])
+        parts = [call(q[k : k + call.batch].T, refs[:, k : k + call.batch], xg, P0, C, base0, w) for k, call in calls]
+        out = parts[0] if len(parts) == 1 else np.concatenate(parts)
         J = out[:, m:].reshape(targets, g + n, m).transpose(0, 2, 1)  # column-major per target
         return out[:, :m].reshape(-1), J[:, :, :g], J[:, :, g:]
 
