@@ -28,6 +28,11 @@ at ``--memory-targets`` (goals: F <= 30 s, R <= 10, M < 1 GB).
 
     python benchmarks/targets.py [--targets 1,10,30,100,300] [--trials 8] [--memory-targets 1000]
         [--code PATH] [--max-tpe-targets N]
+
+Measured 2026-12-18 (2-core machine, load ~7), tpe first / mean trial [s] at 1, 10, 30, 100, 300
+targets: 1.80/0.013, 0.29/0.013, 0.48/0.029, 0.36/0.084, 0.56/0.140 (random: mean 0.014, 0.020,
+0.014, 0.028, 0.084); 1000 targets: trials 1.23 and 0.69 s, 0.14 GB. The code before (per target
+count compiled): 2.07/0.018, 4.02/0.022, 74.4/0.090 at 1, 10, 30 targets.
 """
 
 from __future__ import annotations
