@@ -27,7 +27,8 @@ One target's residual and its Jacobian are one CasADi function compiled once per
 (:mod:`configurator.kinematics._compile`) and mapped over the targets in chunks; the LM steps run
 in numpy, solving the normal equations densely for a few targets and through the Schur complement
 of the posture blocks for many (:func:`_step`), so compiling, memory and time per step stay
-linear in the number of targets. Orientation targets are left to the IK: the refinement runs on position-only tasks.
+linear in the number of targets. Orientation targets are left to the IK: the refinement runs on
+position-only tasks.
 """
 
 from __future__ import annotations

@@ -182,8 +182,9 @@ def _dense_lm(f, x, lo, hi, options, position_rows):
 def test_the_refinement_by_blocks_equals_the_dense_normal_equations(monkeypatch: pytest.MonkeyPatch,
                                                                      dense_unknowns: int) -> None:
     # 40 targets in chunks of 16, 16 and 8 (the mapped per-target function), the normal equations
-    # solved by blocks (and, for the other case, densely in the refinement's own dense step), against the same problem built target by target (one call of the
-    # single-target function each) into one dense Jacobian and solved densely.
+    # solved by blocks (dense_unknowns 0) or by the refinement's own dense step, against the same
+    # problem built target by target (one call of the single-target function each) into one
+    # dense Jacobian and solved as the refinement did before issue 19 (_dense_lm).
     task, g = _target3()
     links = ("link_pz/origin/axis_x90", "link_nx/origin/axis_y0", "link_py/origin/axis_z270", "link_px@origin")
     base0 = np.array([0.0, 0.0, -0.3])
