@@ -24,3 +24,8 @@ class RunFailed(ConfiguratorError):
     died, a bug, the storage went away): one line, exit status 1; finished trials are kept."""
 
     detail: str = ""  #: a traceback from the process that failed, when it was another one
+
+
+class OutputError(RunFailed):
+    """An output file could not be written (disk full, read-only, permissions): the message is one
+    line naming the file and what to do; exit status 1, the study untouched."""

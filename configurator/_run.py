@@ -191,7 +191,9 @@ def solve(
         on_trial: called in this process after each of its trials, with the finished trial.
         stop: checked after each trial; once set (or returning True) the search ends after the
             trials under way, and the outputs are written for what is done.
-        write: write the outputs (trials.csv, pareto.json, designs/, pareto.png).
+        write: write the outputs (trials.csv, pareto.json, designs/, pareto.png). The task copy
+            (task.json, catalog.toml, run.json) is written in any case, before the first trial,
+            so that ``configurator report`` can always rebuild the outputs from the folder.
         recording: also write candidates.rrd (with ``write``).
         spawn_viewer: also stream each trial of this process to a native Rerun viewer while
             the search runs (started if none listens; a warning and no stream without a display).
@@ -204,6 +206,9 @@ def solve(
         from ._errors import ConfiguratorError
 
         raise ConfiguratorError(f"workers >= 1 must hold, got workers={workers}")
+    from .results._swap import check_run_folder
+
+    check_run_folder(run_dir)  # before anything is written: a user's folder or files are refused
     # No mkdir here: the run folder appears once the storage opened, so a database error leaves nothing.
     from .results._results import record_of
 
@@ -226,10 +231,20 @@ def solve(
     settings = SearchSettings(storage=storage, workers=workers, sampler=task.sampler)
     run = Run(task, run_dir, storage)
     try:
-        run._study = run_search(task, run_dir, settings, callbacks=callbacks, stop=is_set)
+        run._study = run_search(task, run_dir, settings, callbacks=callbacks, stop=is_set,
+                                on_open=lambda: _write_task_copy(run))
     finally:
         if live is not None:
             live.close()
     if write:
         run.write(recording=recording)
     return run
+
+
+def _write_task_copy(run: Run) -> None:
+    """Publish the task copy with the outputs already there (or alone, in a new folder)."""
+    from .results._swap import output_set
+    from .results._task_copy import write_task_copy
+
+    with output_set(run.path, carry=True) as folder:
+        write_task_copy(folder, run.task, run.storage)

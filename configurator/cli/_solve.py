@@ -6,6 +6,8 @@ Nothing touches the run folder until the task, the catalog and the options are a
 from __future__ import annotations
 
 import argparse
+import os
+import re
 import shlex
 import sys
 import threading
@@ -52,69 +54,119 @@ class Progress:
             self.bar.close()
 
 
-def prepare(args: argparse.Namespace) -> tuple["cf.Task", Path]:
-    """Every check that can fail on user input, before anything is written."""
+#: The signals that stop a search: Ctrl-C, ``kill``, a closed terminal.
+STOP_SIGNALS = ("SIGINT", "SIGTERM", "SIGHUP")
+#: The variable the resume line refers to for a database password it does not repeat.
+PASSWORD_VARIABLE = "CONFIGURATOR_STORAGE_PASSWORD"
+#: ``${NAME}`` in a --storage value: read from the environment, so no password is on a command line.
+_REFERENCE = re.compile(r"\$\{([A-Za-z_][A-Za-z0-9_]*)\}")
+
+
+class _StopNow(KeyboardInterrupt):
+    """A second signal while searching: the search ends at once (Optuna fails the trial under way)."""
+
+
+def prepare(args: argparse.Namespace) -> tuple["cf.Task", Path, str | None]:
+    """Every check that can fail on user input, before anything is written: the task, the
+    catalog, the options, and the run folder; returns the task, the run folder and the storage
+    URL (its ``${NAME}`` references read from the environment)."""
     from grammar import Grammar, load_catalog
+
+    from ..results._swap import check_run_folder
 
     task = cf.load_task(args.task).with_overrides(trials=args.trials, seed=args.seed, joints=args.joints,
                                                   sampler=args.sampler)
     Grammar(load_catalog(task.catalog_path))
     if args.workers < 1:
         raise cf.TaskError("command line", "", "--workers", f"must be >= 1, got {args.workers}")
-    if args.storage and "://" not in args.storage:
+    storage = storage_url(args.storage)
+    if storage and "://" not in storage:
         raise cf.TaskError("command line", "", "--storage", f"must be a database URL such as sqlite:///study.db or postgresql://host/db, got {args.storage!r}")
     run_dir = Path(args.out) if args.out else Path("runs") / task.name
-    if run_dir.exists() and not run_dir.is_dir():
-        raise cf.TaskError("command line", "", "--out", f"must be a folder, {run_dir} is a file")
-    return task, run_dir
+    check_run_folder(run_dir)
+    return task, run_dir, storage
+
+
+def storage_url(raw: str | None) -> str | None:
+    """The --storage value with each ``${NAME}`` replaced by the environment variable's value
+    (inserted as it is: a password with ``@ : /`` in it is percent-encoded, as in the URL)."""
+    if raw is None:
+        return None
+    missing = [name for name in _REFERENCE.findall(raw) if name not in os.environ]
+    if missing:
+        raise cf.TaskError("command line", "", "--storage", f"refers to ${{{missing[0]}}}, which is not set in the "
+                           f"environment; set it (export {missing[0]}=...) or write the URL in full")
+    return _REFERENCE.sub(lambda m: os.environ[m.group(1)], raw)
 
 
 def solve_command(args: argparse.Namespace) -> int:
     """Search, then write the outputs of what is done, however the search ended.
 
-    SIGINT and SIGTERM end it after the trials under way (in every worker process); a second
-    signal ends it at once. Exit 130 / 143 with one line saying how to resume; an error that is
-    not a candidate's own failure: the outputs of the finished trials, one line, exit 1.
+    SIGINT, SIGTERM and SIGHUP end it after the trials under way (in every worker process); a
+    second signal ends it at once. The outputs of the finished trials are written in any case,
+    and a signal while they are written lets the write finish. Exit 128 + the signal's number
+    with one line saying how to resume; an error that is not a candidate's own failure: the
+    outputs of the finished trials, one line, exit 1.
     """
     import signal
 
-    task, run_dir = prepare(args)
+    task, run_dir, storage = prepare(args)
     if getattr(args, "new", False):
         from ..search._storage import move_study_aside
 
-        aside = move_study_aside(run_dir, args.storage, task.name)
+        aside = move_study_aside(run_dir, storage, task.name)
         if aside is not None and not args.quiet:
             print(f"configurator: the old study is kept as {aside}", file=sys.stderr)
     stop = threading.Event()
     received: list[int] = []
+    writing = threading.Event()
+    noted: list[int] = []
 
     def on_signal(number: int, frame: object) -> None:
         received.append(number)
+        if writing.is_set():
+            if not noted:  # os.write: safe between any two bytecodes, unlike print
+                noted.append(number)
+                os.write(2, b"configurator: writing the outputs of the finished trials first (a few seconds)\n")
+            return
+        if stop.is_set():
+            raise _StopNow
         stop.set()
-        # A second signal: the default action (KeyboardInterrupt / termination) at once.
-        signal.signal(number, signal.default_int_handler if number == signal.SIGINT else signal.SIG_DFL)
 
-    previous = {n: signal.signal(n, on_signal) for n in (signal.SIGINT, signal.SIGTERM)}
+    numbers = [getattr(signal, name) for name in STOP_SIGNALS]
+    previous = {n: signal.signal(n, on_signal) for n in numbers}
     progress = Progress(task.trials, args.quiet)
+    done = [0]  # this run's finished trials, for the resume line's remaining budget
+
+    def on_trial(row: "cf.TrialRecord") -> None:
+        done[0] += 1
+        progress(row)
+
     failure: Exception | None = None
+    run = None
     try:
-        run = cf.solve(task, out=run_dir, storage=args.storage, workers=args.workers, on_trial=progress,
-                       write=False, stop=stop, spawn_viewer=bool(getattr(args, "spawn", False)))
-    except (cf.ConfiguratorError, *_grammar_errors()) as exc:
-        if not isinstance(exc, RunFailed):
-            raise  # bad input, a changed task, a storage that cannot be opened: nothing to write
-        failure = exc
-    except Exception as exc:  # a bug or a lost storage: keep what is done, then say so
-        failure = exc
+        try:
+            run = cf.solve(task, out=run_dir, storage=storage, workers=args.workers, on_trial=on_trial,
+                           write=False, stop=stop, spawn_viewer=bool(getattr(args, "spawn", False)))
+        except _StopNow:
+            pass  # the second signal: write what is done
+        except (cf.ConfiguratorError, *_grammar_errors()) as exc:
+            if not isinstance(exc, RunFailed):
+                raise  # bad input, a changed task, a storage that cannot be opened: nothing to write
+            failure = exc
+        except Exception as exc:  # a bug or a lost storage: keep what is done, then say so
+            failure = exc
+        finally:
+            writing.set()  # from here on a signal waits for the outputs
+            progress.close()
+        if run is None:
+            run = _run_or_none(run_dir, task, storage)
+        # With --spawn the viewer already has every candidate, streamed live: write the file only.
+        if run is not None:
+            run.write(recording=not getattr(args, "no_recording", False))
     finally:
-        progress.close()
         for n, handler in previous.items():
             signal.signal(n, handler)
-    if failure is not None:
-        run = _run_or_none(run_dir, task, args.storage)
-    # With --spawn the viewer already has every candidate, streamed live: write the file only.
-    if run is not None:
-        run.write(recording=not getattr(args, "no_recording", False))
     if failure is not None:
         if getattr(args, "debug", False):
             print(getattr(failure, "detail", "") or "", end="", file=sys.stderr)
@@ -124,19 +176,27 @@ def solve_command(args: argparse.Namespace) -> int:
         print(f"configurator: the search stopped: {what.splitlines()[0] if what else type(failure).__name__}{kept} "
               "(--debug shows the traceback)", file=sys.stderr)
         return 1
-    if not args.quiet:
+    if not args.quiet and run is not None:
         _summary(run)
     if received:
         name = signal.Signals(received[0]).name
-        print(f"configurator: stopped by {name} after {len(run.trials())} trials, outputs written to {run_dir}; "
-              f"resume with: {_resume_command(args, run_dir)}", file=sys.stderr)
+        left = task.trials - done[0]
+        if left > 0:
+            print(f"configurator: stopped by {name} after {done[0]} of this run's {task.trials} trials, outputs "
+                  f"written to {run_dir}; resume with: {_resume_command(args, run_dir, left)}", file=sys.stderr)
+        else:
+            print(f"configurator: {name} received while writing the outputs; all {task.trials} trials of this run "
+                  f"are done and the outputs written to {run_dir}", file=sys.stderr)
         return 128 + received[0]
     return 0
 
 
 def report_command(args: argparse.Namespace) -> int:
     """``configurator report RUN_DIR``: the outputs again from the study, as one set; no trials added."""
-    run = cf.open_run(Path(args.run_dir), storage=args.storage)
+    from ..results._swap import check_run_folder
+
+    check_run_folder(Path(args.run_dir))  # before reading its task copy: a user's task.json is not ours
+    run = cf.open_run(Path(args.run_dir), storage=storage_url(args.storage))
     run.write(recording=not args.no_recording)
     if not args.quiet:
         _summary(run)
@@ -159,15 +219,40 @@ def _run_or_none(run_dir: Path, task: "cf.Task", storage: str | None) -> "cf.Run
         return None
 
 
-def _resume_command(args: argparse.Namespace, run_dir: Path) -> str:
-    from ..search._storage import describe_url
-
-    parts = ["configurator", "solve", shlex.quote(str(args.task)), "--out", shlex.quote(str(run_dir))]
-    if args.storage:
-        parts += ["--storage", shlex.quote(describe_url(args.storage))]
+def _resume_command(args: argparse.Namespace, run_dir: Path, left: int) -> str:
+    """The command that adds the ``left`` trials still due to the same study with the same settings."""
+    parts = ["configurator", "solve", str(args.task), "--out", str(run_dir), "--trials", str(left)]
+    for option, value in (("--joints", args.joints), ("--sampler", args.sampler), ("--seed", args.seed)):
+        if value is not None:
+            parts += [option, str(value)]
     if args.workers > 1:
         parts += ["--workers", str(args.workers)]
-    return " ".join(parts)
+    note = ""
+    if args.storage:
+        storage, hidden = _without_password(args.storage)
+        parts += ["--storage", storage]
+        if hidden:
+            note = f" (with {PASSWORD_VARIABLE} set to the database password, which is not repeated here)"
+    for flag in ("quiet", "no_recording", "spawn"):
+        if getattr(args, flag, False):
+            parts.append("--" + flag.replace("_", "-"))
+    return " ".join(shlex.quote(p) for p in parts) + note
+
+
+def _without_password(raw: str) -> tuple[str, bool]:
+    """The --storage value as given, a password written in it replaced by ``${PASSWORD_VARIABLE}``;
+    and whether one was replaced."""
+    try:
+        from sqlalchemy.engine import make_url
+
+        url = make_url(raw)
+    except Exception:  # noqa: BLE001 - not parsable: it was refused before any search
+        return raw, False
+    if url.password is None or _REFERENCE.search(str(url.password)):
+        return raw, False
+    marker = "PASSWORDFROMTHEENVIRONMENT"
+    shown = url.set(password=marker).render_as_string(hide_password=False)
+    return shown.replace(marker, "${" + PASSWORD_VARIABLE + "}"), True
 
 
 def _summary(run: "cf.Run") -> None:

@@ -13,9 +13,8 @@ from pathlib import Path
 from typing import Any
 
 from .._errors import ConfiguratorError
+from .._files import CATALOG_COPY, RUN_INFO, TASK_COPY
 from ..task._task import Task, task_from_dict
-
-TASK_COPY, CATALOG_COPY, RUN_INFO = "task.json", "catalog.toml", "run.json"
 
 
 def write_task_copy(folder: Path, task: Task, storage: str | None) -> None:

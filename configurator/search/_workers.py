@@ -144,8 +144,9 @@ def _die_with_parent(parent: int) -> None:
 
 def _worker(task: Task, run_dir: Path, settings: SearchSettings, seed: int, trials: int, parent: int,
             stop: "multiprocessing.synchronize.Event", events: "multiprocessing.Queue") -> None:
-    # Ctrl-C reaches the whole process group: the main process decides, workers only stop.
+    # Ctrl-C and a closed terminal reach the whole process group: the main process decides, workers only stop.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGHUP, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
     _die_with_parent(parent)
     optuna.logging.set_verbosity(optuna.logging.ERROR)
@@ -168,26 +169,30 @@ def _worker(task: Task, run_dir: Path, settings: SearchSettings, seed: int, tria
 
 
 def run_search(task: Task, run_dir: Path, settings: SearchSettings = SearchSettings(),
-               callbacks: list[Callback] | None = None, stop: StopFlag | None = None) -> optuna.Study:
+               callbacks: list[Callback] | None = None, stop: StopFlag | None = None,
+               on_open: Callable[[], None] | None = None) -> optuna.Study:
     """Add ``task.trials`` trials to the study (shared among ``settings.workers`` processes).
 
     ``stop()`` is polled; once true every process ends after its current trial. Raises
     :class:`RunFailed` when a worker process failed, and any exception that is not a candidate's
-    own failure (the trials finished before it stay in the study).
+    own failure (the trials finished before it stay in the study). ``on_open()`` is called once
+    the study is open and its fingerprint checked, before the first trial.
     """
     level = optuna.logging.get_verbosity()
     optuna.logging.set_verbosity(optuna.logging.ERROR)  # no INFO line per trial; the caller's level back after
     try:
-        return _run_search(task, run_dir, settings, list(callbacks or []), stop)
+        return _run_search(task, run_dir, settings, list(callbacks or []), stop, on_open)
     finally:
         optuna.logging.set_verbosity(level)
 
 
 def _run_search(task: Task, run_dir: Path, settings: SearchSettings, callbacks: list[Callback],
-                stop: StopFlag | None) -> optuna.Study:
+                stop: StopFlag | None, on_open: Callable[[], None] | None) -> optuna.Study:
     storage = open_storage(run_dir, settings.storage)
     workers = max(1, min(settings.workers, task.trials))
     numbers = open_study(task, storage, workers, str(run_dir) if settings.storage is None else "--storage")
+    if on_open is not None:
+        on_open()
     shares = [task.trials // workers + (k < task.trials % workers) for k in range(workers)]
     context = multiprocessing.get_context("spawn")
     stop_all = context.Event()

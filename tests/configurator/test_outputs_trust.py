@@ -123,9 +123,11 @@ def test_a_signal_stops_every_process_and_writes_the_outputs(tmp_path: Path, sig
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 128 + signum, err
     last = err.strip().splitlines()[-1]
-    assert last.startswith(f"configurator: stopped by {signal.Signals(signum).name} after ") and \
-        f"resume with: configurator solve {task} --out {run_dir} --workers 2" in last, err
     trials = optuna.load_study(study_name="out", storage=open_storage(run_dir, None)).get_trials(deepcopy=False)
+    done = sum(t.state.is_finished() for t in trials)
+    assert last == (f"configurator: stopped by {signal.Signals(signum).name} after {done} of this run's 5000 trials, "
+                    f"outputs written to {run_dir}; resume with: configurator solve {task} --out {run_dir} "
+                    f"--trials {5000 - done} --workers 2 --quiet --no-recording"), err
     assert all(t.state.is_finished() for t in trials)  # every process finished its trial, then stopped
     assert _consistent(run_dir) == len(trials) < 5000
     assert not [pid for pid in owners if pid_alive(pid)]
