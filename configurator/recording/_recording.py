@@ -265,12 +265,26 @@ def record_run(run_dir: Path, task: Task, grammar: Grammar, study: optuna.Study,
     rec.set_log_time_enabled(False)
     layout = L.blueprint(len(task.targets), L.camera(framed_points(task, grammar, opening)),
                          PARETO_TIMELINE if front else TIMELINE)
+    url = spawn_or_warn() if spawn else None
+    out, stream = None, None
     try:
-        url = spawn_or_warn() if spawn else None
         if url is not None:
             rec.set_sinks(rr.FileSink(str(tmp)), rr.GrpcSink(url), default_blueprint=layout)
         else:
-            rec.save(tmp, default_blueprint=layout)
+            # The file is written here, not by Rerun's file writer: a full disk or a read-only
+            # folder is then an OSError naming the file (Rerun's writer thread dies on it, and
+            # the next flush raises a bare RuntimeError or waits for it forever).
+            stream = rec.binary_stream()
+            rec.send_blueprint(layout, make_active=False, make_default=True)
+            out = open(tmp, "wb")
+
+        def drain() -> None:
+            if stream is not None:
+                try:
+                    out.write(stream.read() or b"")
+                except OSError as exc:
+                    raise OSError(exc.errno, exc.strerror, str(tmp)) from None
+
         rec.send_recording_name(f"{task.name}: {len(rows)} trials")
         log_static(rec, task, window, run_summary(task, rows, front))
         recorder = Recorder(rec, task, grammar, window, reference_point(rows),
@@ -282,8 +296,13 @@ def record_run(run_dir: Path, task: Task, grammar: Grammar, study: optuna.Study,
             recorder.add(row)
         recorder.flush()
         rec.flush()
+        drain()
+        if out is not None:
+            out.close()
     except BaseException:
         rec.disconnect()
+        if out is not None:
+            out.close()
         tmp.unlink(missing_ok=True)
         raise
     rec.disconnect()

@@ -81,9 +81,14 @@ def pareto_designs(rows: Iterable[TrialRecord]) -> list[tuple[TrialRecord, bool]
 
 
 def write_atomic(path: Path, text: str) -> None:
+    """Write ``path`` through a temporary name; a failed write (disk full) leaves no part of it."""
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    tmp.write_text(text)
+    try:
+        tmp.write_text(text)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
     os.replace(tmp, path)
 
 

@@ -123,15 +123,17 @@ def _link_or_copy(source: str, target: str) -> None:
 #: What to do about a failed write, by errno.
 _ADVICE = {errno.ENOSPC: "free space on that disk", errno.EDQUOT: "free space within your quota",
            errno.EROFS: "the file system is read-only: copy the run folder to a writable place",
-           errno.EACCES: "make the run folder writable", errno.EPERM: "make the run folder writable"}
+           errno.EACCES: "make the run folder writable", errno.EPERM: "make the run folder writable",
+           errno.EFBIG: "raise the file size limit (ulimit -f)"}
 
 
 def _output_error(run_dir: Path, staging: Path, exc: OSError) -> OutputError:
     """The failed write as one line: the run folder's file (not the staging copy) and what to do."""
     name = Path(exc.filename) if exc.filename else staging
     with contextlib.suppress(ValueError):
-        rel = name.relative_to(staging)
-        name = run_dir / Path(*[p.split(".tmp")[0].lstrip(".") if p.startswith(".") else p for p in rel.parts])
+        parts = name.relative_to(staging).parts  # none: the staging folder itself
+        name = run_dir / Path(*[p.split(".tmp")[0].lstrip(".") if p.startswith(".") else p for p in parts]) \
+            if parts else run_dir / OUTPUTS_DIR
     advice = _ADVICE.get(exc.errno, "fix the cause")
     return OutputError(f"could not write {name}: {exc.strerror or exc}; the study is intact and the outputs "
                        f"written before are kept: {advice}, then run `configurator report {run_dir}`")

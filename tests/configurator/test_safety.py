@@ -12,6 +12,7 @@ import csv
 import json
 import os
 import shlex
+import shutil
 import signal
 import subprocess
 import sys
@@ -26,6 +27,7 @@ import configurator as cf
 from configurator.cli._cli import main
 from configurator.search._storage import open_storage
 
+from rrdkit import read_rows
 from testkit import two_joint_task
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -266,3 +268,93 @@ def test_the_printed_resume_line_resumes_the_same_study_with_the_same_settings(t
     search = json.loads((run_dir / "task.json").read_text())["search"]
     assert (search["joints"], search["sampler"], search["seed"], search["trials"]) == ([2], "nsga2", 7, 12 - done)
     assert _consistent(run_dir) == 12
+
+
+# --- 4. a full disk is one line -----------------------------------------------------------------------------
+
+PAGE = 4096
+
+
+@contextlib.contextmanager
+def _small_disk(folder: Path, size: str = "4m") -> Iterator[bool]:
+    """A real tmpfs of ``size`` at ``folder`` (unmounted after); yields False when this process
+    may not mount one (not root), and ``folder`` is then a plain folder."""
+    folder.mkdir()
+    try:
+        mounted = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(folder)],
+                                 capture_output=True).returncode == 0
+    except OSError:  # no mount command
+        mounted = False
+    try:
+        yield mounted
+    finally:
+        if mounted:
+            subprocess.run(["umount", "-l", str(folder)], check=True)
+
+
+def _fill(path: Path, leave: int) -> None:
+    """Fill the file system of ``path`` with one file, then free ``leave`` bytes of it."""
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC)
+    try:
+        while True:
+            os.write(fd, bytes(64 * PAGE))
+    except OSError as exc:
+        assert exc.errno == 28
+    try:
+        while True:
+            os.write(fd, bytes(PAGE))
+    except OSError:
+        pass
+    os.ftruncate(fd, os.fstat(fd).st_size - leave)
+    os.close(fd)
+
+
+def _pages(folder: Path, skip: str = "") -> int:
+    return sum(-(-p.stat().st_size // PAGE) * PAGE for p in folder.rglob("*") if p.is_file() and p.name != skip)
+
+
+def _limit_file_size(limit: int):
+    def apply() -> None:
+        import resource
+
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # EFBIG instead of being killed
+        resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
+
+    return apply
+
+
+def test_a_full_disk_while_writing_the_outputs_is_one_line(tmp_path: Path) -> None:
+    """ENOSPC on a real 4 MB tmpfs, in the writes of results (write_atomic) and of the recording
+    (which Rerun's own file writer turned into a bare RuntimeError or a hang); the study and the
+    outputs written before stay, and ``report`` writes them once there is room. Where no tmpfs
+    can be mounted, the same writes fail by a file size limit (RLIMIT_FSIZE: EFBIG) instead."""
+    solved = tmp_path / "solved"
+    assert main(["solve", str(_task(tmp_path)), "--out", str(solved), "--quiet"]) == 0
+    recording = (solved / "candidates.rrd").stat().st_size
+    rest = _pages(solved / ".outputs", skip="candidates.rrd")
+    assert recording > rest + 32 * PAGE  # free room for the rest but not the recording: the recording fails
+    with _small_disk(tmp_path / "disk") as mounted:
+        run_dir = tmp_path / "disk" / "run"
+        shutil.copytree(solved, run_dir, symlinks=True)
+        journal, before = (run_dir / "study.journal").read_bytes(), _tree(run_dir / ".outputs")
+        cases = [(4 * PAGE, None), (rest + 16 * PAGE, run_dir / "candidates.rrd")]
+        for leave, failing in cases:
+            if mounted:
+                _fill(tmp_path / "disk" / "filler", leave)
+                extra, why = {}, "No space left on device; "
+            else:
+                extra, why = {"preexec_fn": _limit_file_size(leave)}, "File too large; "
+            proc = subprocess.run([*CLI, "report", str(run_dir), "--quiet"], cwd=ROOT, capture_output=True, text=True,
+                                  timeout=WAIT_S, **extra)
+            assert proc.returncode == 1, proc.stderr
+            assert proc.stderr.count("\n") == 1 and "Traceback" not in proc.stderr, proc.stderr
+            assert proc.stderr.startswith(f"configurator: could not write {run_dir}/"), proc.stderr
+            if failing is not None:
+                assert proc.stderr.startswith(f"configurator: could not write {failing}: "), proc.stderr
+            assert why in proc.stderr and proc.stderr.endswith(f"then run `configurator report {run_dir}`\n")
+            assert (run_dir / "study.journal").read_bytes() == journal
+            assert _tree(run_dir / ".outputs") == before  # the set written before, nothing half-written
+        (tmp_path / "disk" / "filler").unlink(missing_ok=True)
+        assert main(["report", str(run_dir), "--quiet"]) == 0  # as the line says
+        assert _consistent(run_dir) == 3
+        assert read_rows(run_dir / "candidates.rrd").keys() == read_rows(solved / "candidates.rrd").keys()
