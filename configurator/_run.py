@@ -185,7 +185,9 @@ def solve(
     Args:
         task: from :func:`load_task` or :meth:`Task.from_dict`.
         trials, seed, joints, sampler: override the task's ``[search]`` settings.
-        out: the run folder (default ``runs/<task name>``).
+        out: the run folder (default ``runs/<task name>``): new, empty or a run folder; any
+            other folder, or a file of the user's under one of the output names, is refused
+            (ConfiguratorError) before anything is written.
         storage: an Optuna RDB URL (``postgresql://...``); default a journal file in ``out``.
         workers: processes on this machine sharing the study.
         on_trial: called in this process after each of its trials, with the finished trial.
