@@ -185,8 +185,8 @@ def solve_command(args: argparse.Namespace) -> int:
             print(f"configurator: stopped by {name} after {done[0]} of this run's {task.trials} trials, outputs "
                   f"written to {run_dir}; resume with: {_resume_command(args, run_dir, left)}", file=sys.stderr)
         else:
-            print(f"configurator: {name} received while writing the outputs; all {task.trials} trials of this run "
-                  f"are done and the outputs written to {run_dir}", file=sys.stderr)
+            print(f"configurator: {name} received; all {task.trials} trials of this run are done and the outputs "
+                  f"written to {run_dir}", file=sys.stderr)
         return 128 + received[0]
     return 0
 

@@ -199,8 +199,8 @@ def test_a_signal_during_the_final_write_lets_it_finish(tmp_path: Path, signum: 
     assert proc.returncode == 128 + signum, err
     lines = err.strip().splitlines()
     assert lines[0] == "configurator: writing the outputs of the finished trials first (a few seconds)"  # it landed in the write
-    assert lines[-1] == (f"configurator: {signal.Signals(signum).name} received while writing the outputs; all 3 trials "
-                         f"of this run are done and the outputs written to {run_dir}")
+    assert lines[-1] == (f"configurator: {signal.Signals(signum).name} received; all 3 trials of this run are done and "
+                         f"the outputs written to {run_dir}")
     assert _consistent(run_dir) == 3 and (run_dir / "candidates.rrd").stat().st_size > 0
     assert json.loads((run_dir / "task.json").read_text())["search"]["trials"] == 3
 
