@@ -133,7 +133,7 @@ def _output_error(run_dir: Path, staging: Path, exc: OSError) -> OutputError:
     with contextlib.suppress(ValueError):
         parts = name.relative_to(staging).parts  # none: the staging folder itself
         name = run_dir / Path(*[p.split(".tmp")[0].lstrip(".") if p.startswith(".") else p for p in parts]) \
-            if parts else run_dir / OUTPUTS_DIR
+            if parts else run_dir / OUTPUTS_DIR  # a writer that named no file (matplotlib's savefig): the set's folder
     advice = _ADVICE.get(exc.errno, "fix the cause")
     return OutputError(f"could not write {name}: {exc.strerror or exc}; the study is intact and the outputs "
                        f"written before are kept: {advice}, then run `configurator report {run_dir}`")

@@ -209,11 +209,13 @@ def test_two_signals_in_the_search_still_write_what_is_done(tmp_path: Path) -> N
     task, run_dir = _task(tmp_path, trials=5000), tmp_path / "run"
     with _started([*CLI, "solve", str(task), "--out", str(run_dir), "--quiet", "--no-recording"]) as proc:
         _wait(lambda: _finished(run_dir, "safe") >= 2, proc, "two finished trials")
+        # Two numbers, so the two are never merged into one pending signal: the second ends the
+        # search at once (the trial under way is dropped) and the rest is written all the same.
         proc.send_signal(signal.SIGTERM)
-        proc.send_signal(signal.SIGTERM)  # "at once": the trial under way is failed, the rest written
+        proc.send_signal(signal.SIGINT)
         _, err = proc.communicate(timeout=WAIT_S)
-    assert proc.returncode == 143, err
-    assert "stopped by SIGTERM after " in err.splitlines()[-1]
+    assert proc.returncode in (130, 143), err
+    assert f"stopped by {signal.Signals(proc.returncode - 128).name} after " in err.splitlines()[-1]
     assert _consistent(run_dir) == _finished(run_dir, "safe") >= 2
 
 
