@@ -360,3 +360,32 @@ def test_a_full_disk_while_writing_the_outputs_is_one_line(tmp_path: Path) -> No
         assert main(["report", str(run_dir), "--quiet"]) == 0  # as the line says
         assert _consistent(run_dir) == 3
         assert read_rows(run_dir / "candidates.rrd").keys() == read_rows(solved / "candidates.rrd").keys()
+
+
+def test_a_read_only_run_folder_is_one_line(tmp_path: Path) -> None:
+    """The outputs of a study kept in a database cannot be written to a read-only run folder: one
+    line naming the file and what to do, exit 1, the folder unchanged (a real read-only tmpfs;
+    where none can be mounted, a folder without write permission)."""
+    url = f"sqlite:///{tmp_path / 'study.db'}"
+    solved = tmp_path / "solved"
+    assert main(["solve", str(_task(tmp_path)), "--out", str(solved), "--storage", url, "--quiet",
+                 "--no-recording"]) == 0
+    with _small_disk(tmp_path / "disk") as mounted:
+        run_dir = tmp_path / "disk" / "run"
+        shutil.copytree(solved, run_dir, symlinks=True)
+        if mounted:
+            subprocess.run(["mount", "-o", "remount,ro", str(tmp_path / "disk")], check=True)
+        elif os.geteuid() == 0:
+            pytest.skip("root without the right to mount: no folder is read-only to it")
+        else:
+            for p in [run_dir, *run_dir.rglob("*")]:
+                if p.is_dir() and not p.is_symlink():
+                    p.chmod(0o555)
+        before = _tree(run_dir)
+        proc = subprocess.run([*CLI, "report", str(run_dir), "--storage", url, "--quiet", "--no-recording"], cwd=ROOT,
+                              capture_output=True, text=True, timeout=WAIT_S)
+        assert proc.returncode == 1 and proc.stderr.count("\n") == 1, proc.stderr
+        assert proc.stderr.startswith(f"configurator: could not write {run_dir}/.outputs"), proc.stderr
+        advice = "the file system is read-only" if mounted else "make the run folder writable"
+        assert advice in proc.stderr and "Traceback" not in proc.stderr
+        assert _tree(run_dir) == before
