@@ -24,7 +24,7 @@ from typing import Callable, ContextManager, Iterator
 import optuna
 
 from .._errors import ConfiguratorError, RunFailed
-from .._files import JOURNAL_NAME, RUN_INFO_NAME
+from .._files import JOURNAL_NAME, RUN_INFO
 from .._lock import lock, shared_lock, unlock
 from ._optuna import JournalFileLock, fail_trial, set_trial_system_attr
 
@@ -355,7 +355,7 @@ def study_names(storage: optuna.storages.BaseStorage) -> set[str]:
 def folder_study(run_dir: Path) -> str | None:
     """The study the run folder's outputs were made from (its run.json), None before any output."""
     try:
-        return json.loads((run_dir / RUN_INFO_NAME).read_text()).get("study")
+        return json.loads((run_dir / RUN_INFO).read_text()).get("study")
     except (OSError, ValueError, AttributeError):
         return None
 
