@@ -144,7 +144,7 @@ class Run:
         """Write every output from the study, as one set: trials.csv, pareto.json, designs/,
         pareto.png, the task copy (task.json, catalog.toml, run.json) and, with ``recording``,
         candidates.rrd. The set is published at once; a kill while writing leaves the last one.
-        A folder that cannot be written raises :class:`RunFailed` (one line)."""
+        A folder that cannot be written raises :class:`OutputError` (one line)."""
         from grammar import Grammar, load_catalog
 
         from .results._results import write_outputs
@@ -153,21 +153,14 @@ class Run:
 
         grammar = Grammar(load_catalog(self.task.catalog_path))
         study = self.study
-        try:
-            with output_set(self.path) as folder:
-                write_outputs(folder, self.task, grammar, study)
-                write_task_copy(folder, self.task, self.storage)
-                if recording:
-                    from .recording._recording import record_run
+        # A failing write (read-only, disk full) is results._swap's OutputError: one line, the study untouched.
+        with output_set(self.path) as folder:
+            write_outputs(folder, self.task, grammar, study)
+            write_task_copy(folder, self.task, self.storage)
+            if recording:
+                from .recording._recording import record_run
 
-                    record_run(folder, self.task, grammar, study)
-        except OSError as exc:  # a read-only folder, a full disk: one line, the study untouched
-            from ._errors import RunFailed
-
-            where = f"{exc.strerror or exc}: {exc.filename}" if exc.filename else str(exc)
-            raise RunFailed(f"{self.path}: cannot write the outputs ({where}); the study is unchanged and the "
-                            "previous outputs stay: free space or make the folder writable, then run "
-                            f"configurator report {self.path}") from exc
+                record_run(folder, self.task, grammar, study)
 
 
 def open_run(run_dir: str | Path, task: Task | None = None, storage: str | None = None) -> Run:

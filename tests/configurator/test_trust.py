@@ -463,5 +463,5 @@ def test_report_and_verify_read_a_read_only_run_folder(tmp_path: Path) -> None:
     assert lines[0].split()[0] == "4" and "all agree" in lines[1], (proc.stdout, proc.stderr)
     # report reads the study, then cannot write its outputs: one line, exit 1.
     assert proc.returncode == 1 and proc.stderr.count("\n") == 1, proc.stderr
-    assert proc.stderr.startswith(f"configurator: {view}: cannot write the outputs (Read-only file system: ")
+    assert proc.stderr.startswith(f"configurator: could not write {view}") and "Read-only file system" in proc.stderr
     assert _tree(out) == before
