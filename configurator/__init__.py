@@ -51,7 +51,7 @@ _PUBLIC = {
     "hypervolume": ".results._pareto",
     "view": ".recording._view",
     # catalogs
-    "catalog_summary": ".cli._catalog_summary",
+    "catalog_summary": "grammar",  # lives in grammar; kept here for the users of configurator's API
 }
 
 __all__ = sorted(_PUBLIC)

@@ -17,7 +17,9 @@ from ._catalog import (
     Module,
     Pose,
 )
-from ._catalog_load import load_catalog, resolve_catalog_path
+from ._catalog_load import catalog_from_dict, load_catalog, resolve_catalog_path
+from ._catalog_summary import catalog_summary
+from ._limits import MAX_CONNECTIONS, MAX_JOINTS
 from ._chain import GRAVITY, ChainBody, ChainJoint, SerialChain
 from ._document import AssemblyDocument, read_document
 from ._errors import CatalogError, DerivationError, GrammarError
@@ -77,6 +79,10 @@ __all__ = [
     "derive",
     "expand_xacro",
     "load_catalog",
+    "catalog_from_dict",
+    "catalog_summary",
+    "MAX_CONNECTIONS",
+    "MAX_JOINTS",
     "resolve_catalog_path",
     "urdf_string",
     "xacro_document",

@@ -236,6 +236,8 @@ class Catalog:
     base_mounts: tuple[BaseMount, ...]
     connections: tuple[Connection, ...]
     joint_overlap: float = 0.0
+    #: The tables it was read or built from (for a copy of it); not part of its identity.
+    document: dict[str, Any] | None = field(default=None, compare=False, repr=False)
 
     def module(self, ident: str) -> Module:
         return _by_id(self.modules, ident, "module")

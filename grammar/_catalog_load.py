@@ -21,8 +21,9 @@ from ._catalog import (
     Module,
     Pose,
 )
+from ._limits import MAX_CONNECTIONS, MAX_DEGREES, MAX_DENSITY, MAX_ENTRIES, MAX_INERTIA, MAX_QUARTER_TURNS, MAX_TORQUE
 from ._spatial import is_proper_rotation, rotation_from_rpy
-from ._toml import Table, check_name, load_toml, unique_ids
+from ._toml import Table, _show, check_name, load_toml, unique_ids
 
 _POSE_KEYS = ("xyz", "xyz_per_length", "rpy_deg", "quarter_turns", "matrix", "name")
 _PART_KEYS = ("id", "description", "boxes", "mass", "density", "com", "inertia")
@@ -44,11 +45,24 @@ def resolve_catalog_path(name_or_path: str | Path, relative_to: Path | None = No
 def load_catalog(path: str | Path) -> Catalog:
     """Read and validate a catalog file; raises :class:`CatalogError` naming file, entry and key."""
     path = Path(path)
-    root = Table(load_toml(path), str(path), "")
+    return catalog_from_dict(load_toml(path), source=path, default_name=path.stem)
+
+
+def catalog_from_dict(data: dict[str, Any], *, source: str | Path = "<catalog>", default_name: str = "catalog") -> Catalog:
+    """A catalog from the same tables a catalog file holds (``catalogs/README.md``), validated
+    alike: :func:`load_catalog` is this applied to the file's tables.
+
+    Args:
+        data: the catalog as nested dicts and lists (``{"modules": [...], "connections": [...], ...}``).
+        source: what error messages name, and the catalog's ``path`` (a file, or a label).
+        default_name: the name when ``[catalog] name`` is not given.
+    """
+    root = Table(data, str(source), "")
     root.allow_only(("catalog", "placement_sets", "modules", "attachments", "base_mounts", "connections"))
     header = root.table("catalog", default={})
     header.allow_only(("name", "description", "joint_overlap"))
     sets = _placement_sets(root)
+    _check_size(root, sets)
 
     module_tables = root.tables("modules")
     attachment_tables = root.tables("attachments")
@@ -68,14 +82,15 @@ def load_catalog(path: str | Path) -> Catalog:
     if not connections:
         raise root.fail("connections", "a catalog needs at least one [[connections]] entry")
     return Catalog(
-        name=header.string("name", default=path.stem),
-        path=str(path),
-        description=str(header.data.get("description", "")),
+        name=header.name("name") if header.has("name") else default_name,
+        path=str(source),
+        description=header.text("description"),
         modules=modules,
         attachments=attachments,
         base_mounts=base_mounts,
         connections=connections,
-        joint_overlap=header.number("joint_overlap", default=0.0, low=0.0),
+        joint_overlap=header.length("joint_overlap", default=0.0, low=0.0),
+        document=data,
     )
 
 
@@ -85,17 +100,18 @@ def _pose(t: Table, *, growing: bool = False) -> Pose:
     if len(given) > 1:
         raise t.fail(given[1], f"give one rotation, rpy_deg, quarter_turns or matrix; got {', '.join(given)}")
     if t.has("rpy_deg"):
-        R = rotation_from_rpy(*np.radians(t.vector("rpy_deg")))
+        R = rotation_from_rpy(*np.radians(t.angles_deg("rpy_deg")))
     elif t.has("quarter_turns"):
         turns = t.data["quarter_turns"]
-        if not isinstance(turns, list) or len(turns) != 3 or not all(isinstance(n, int) and not isinstance(n, bool) for n in turns):
-            raise t.fail("quarter_turns", f"must be 3 whole numbers [about x, about y, about z], got {turns!r}")
-        R = rotation_from_rpy(*(np.pi / 2 * np.array(turns)))
+        if not isinstance(turns, list) or len(turns) != 3:
+            raise t.fail("quarter_turns", f"must be 3 whole numbers [about x, about y, about z], got {_show(turns)}")
+        n = [t.check_integer("quarter_turns", k, low=-MAX_QUARTER_TURNS, high=MAX_QUARTER_TURNS) for k in turns]
+        R = rotation_from_rpy(*(np.pi / 2 * np.array(n)))
     elif t.has("matrix"):
         rows = t.data["matrix"]
         if not isinstance(rows, list) or len(rows) != 3:
-            raise t.fail("matrix", f"must be 3 rows of 3 numbers, got {rows!r}")
-        R = np.array([Table({"row": r}, t.path, t.entry, t.error).vector("row") for r in rows])
+            raise t.fail("matrix", f"must be 3 rows of 3 numbers, got {_show(rows)}")
+        R = np.array([Table({"matrix": r}, t.path, t.entry, t.error).vector("matrix", limit=2.0) for r in rows])
         if not is_proper_rotation(R):
             raise t.fail(
                 "matrix",
@@ -104,32 +120,32 @@ def _pose(t: Table, *, growing: bool = False) -> Pose:
     else:
         R = np.eye(3)
     return Pose(
-        xyz=t.vector("xyz", (0.0, 0.0, 0.0)),
+        xyz=t.position("xyz", (0.0, 0.0, 0.0)),
         rotation=tuple(map(tuple, R)),
-        xyz_per_length=t.vector("xyz_per_length", (0.0, 0.0, 0.0)),
+        xyz_per_length=t.position("xyz_per_length", (0.0, 0.0, 0.0)),
     )
 
 
 def _placement_sets(root: Table) -> dict[str, list[Table]]:
     sets = root.table("placement_sets", default={})
     out = {}
+    if len(sets.data) > MAX_ENTRIES:
+        raise root.fail("placement_sets", f"at most {MAX_ENTRIES} placement sets, got {len(sets.data)}")
     for name, items in sets.data.items():
-        if not isinstance(items, list) or not items or not all(isinstance(i, dict) for i in items):
-            raise sets.fail(name, "must be a non-empty list of poses ({xyz = ..., rpy_deg = ...})")
+        check_name(sets, "name", name)
+        if not isinstance(items, list) or not items or len(items) > MAX_ENTRIES or not all(isinstance(i, dict) for i in items):
+            raise sets.fail(name, f"must be a list of 1 to {MAX_ENTRIES} poses ({{xyz = ..., rpy_deg = ...}})")
         out[name] = [Table(item, root.path, f"placement_sets.{name}[{k}]") for k, item in enumerate(items)]
     return out
 
 
 def _boxes(t: Table) -> tuple[Box, ...]:
-    raw = t.data.get("boxes", [])
-    if not isinstance(raw, list):
-        raise t.fail("boxes", f"must be a list of boxes, got {raw!r}")
     boxes = []
-    for index, item in enumerate(raw):
-        b = Table(item, t.path, f"{t.entry}.boxes[{index}]", t.error)
+    for index, b in enumerate(t.tables("boxes")):
+        b = Table(b.data, t.path, f"{t.entry}.boxes[{index}]", t.error)
         b.allow_only(("size", "xyz", "size_per_length", "xyz_per_length"))
-        size = b.vector("size")
-        growth = b.vector("size_per_length", (0.0, 0.0, 0.0))
+        size = b.position("size")
+        growth = b.position("size_per_length", (0.0, 0.0, 0.0))
         if min(size) < 0.0 or min(growth) < 0.0:
             raise b.fail("size", f"edge lengths must be >= 0, got size {list(size)}, size_per_length {list(growth)}")
         # A box with no volume weighs nothing and collides with nothing: surely a typo.
@@ -137,7 +153,7 @@ def _boxes(t: Table) -> tuple[Box, ...]:
         if flat:
             raise b.fail("size", f"every edge must be > 0 m or grow with size_per_length; edge {', '.join(flat)} "
                                  f"is 0 in size {list(size)}")
-        boxes.append(Box(size, b.vector("xyz", (0.0, 0.0, 0.0)), growth, b.vector("xyz_per_length", (0.0, 0.0, 0.0))))
+        boxes.append(Box(size, b.position("xyz", (0.0, 0.0, 0.0)), growth, b.position("xyz_per_length", (0.0, 0.0, 0.0))))
     return tuple(boxes)
 
 
@@ -145,26 +161,26 @@ def _part_fields(t: Table) -> dict[str, Any]:
     boxes = _boxes(t)
     if t.has("mass") and t.has("density"):
         raise t.fail("density", "give mass or density, not both")
-    mass = t.number("mass", low=0.0, low_open=True) if t.has("mass") else None
-    density = t.number("density", low=0.0, low_open=True) if t.has("density") else None
+    mass = t.mass("mass") if t.has("mass") else None
+    density = t.number("density", low=0.0, low_open=True, high=MAX_DENSITY) if t.has("density") else None
     if boxes and mass is None and density is None:
         raise t.fail("mass", "is required for a part with boxes (or give density [kg/m^3])")
     if density is not None and not boxes:
         raise t.fail("density", "needs boxes to give a volume")
     inertia = None
     if t.has("inertia"):
-        inertia = t.vector("inertia", n=6)
+        inertia = t.vector("inertia", n=6, limit=MAX_INERTIA)
         ixx, iyy, izz, ixy, ixz, iyz = inertia
         matrix = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
         if np.linalg.eigvalsh(matrix).min() < 0.0:
             raise t.fail("inertia", f"must be positive semi-definite [ixx, iyy, izz, ixy, ixz, iyz], got {list(inertia)}")
     return dict(
-        id=t.string("id"),
-        description=str(t.data.get("description", "")),
+        id=t.name("id"),
+        description=t.text("description"),
         boxes=boxes,
         mass=mass,
         density=density,
-        com=t.vector("com") if t.has("com") else None,
+        com=t.position("com") if t.has("com") else None,
         inertia=inertia,
     )
 
@@ -173,25 +189,24 @@ def _module(t: Table) -> Module:
     t.allow_only(_PART_KEYS + ("joint", "mounts"))
     j = t.table("joint")
     j.allow_only(_POSE_KEYS[:-1] + ("axis", "lower_deg", "upper_deg", "rated_torque"))
-    axis = np.array(j.vector("axis"))
-    if np.linalg.norm(axis) < 1e-9:
-        raise j.fail("axis", f"must be a non-zero vector, got {axis.tolist()}")
-    lower, upper = j.number("lower_deg"), j.number("upper_deg")
+    axis = j.direction("axis")
+    lower = j.number("lower_deg", low=-MAX_DEGREES, high=MAX_DEGREES)
+    upper = j.number("upper_deg", low=-MAX_DEGREES, high=MAX_DEGREES)
     if lower >= upper:
         raise j.fail("lower_deg", f"lower_deg < upper_deg must hold, got lower_deg={lower:g}, upper_deg={upper:g}")
     origin = _pose(Table({k: v for k, v in j.data.items() if k in _POSE_KEYS}, t.path, j.entry))
     spec = JointSpec(
         origin=origin,
-        axis=tuple(axis / np.linalg.norm(axis)),
+        axis=axis,
         lower=float(np.radians(lower)),
         upper=float(np.radians(upper)),
-        rated_torque=j.number("rated_torque", low=0.0, low_open=True),
+        rated_torque=j.number("rated_torque", low=0.0, low_open=True, high=MAX_TORQUE),
     )
     mounts_table = t.table("mounts")
-    if not mounts_table.data:
-        raise t.fail("mounts", "a module needs at least one mount for attachments")
+    if not mounts_table.data or len(mounts_table.data) > MAX_ENTRIES:
+        raise t.fail("mounts", f"a module needs 1 to {MAX_ENTRIES} mounts for attachments, got {len(mounts_table.data)}")
     mounts = tuple(
-        (check_name(mounts_table, name, name), _pose(mounts_table.table(name, entry=f"{t.entry}.mounts.{name}")))
+        (check_name(mounts_table, _show(name, 40, quote=False), name), _pose(mounts_table.table(name, entry=f"{t.entry}.mounts.{name}")))
         for name in mounts_table.data
     )
     return Module(**_part_fields(t), joint=spec, mounts=mounts)
@@ -203,7 +218,7 @@ def _attachment(t: Table) -> Attachment:
     if t.has("length"):
         lt = t.table("length")
         lt.allow_only(("min", "max"))
-        low, high = lt.number("min", low=0.0, low_open=True), lt.number("max")
+        low, high = lt.length("min", low=0.0, low_open=True), lt.length("max")
         if low >= high:
             raise lt.fail("min", f"min < max must hold, got min={low:g}, max={high:g}")
         length = (low, high)
@@ -214,8 +229,8 @@ def _base_mount(t: Table, module_ids: list[str]) -> BaseMount:
     t.allow_only(_PART_KEYS + ("module", "module_pose"))
     default = module_ids[0] if len(module_ids) == 1 else None
     module = t.data.get("module", default)
-    if module not in module_ids:
-        raise t.fail("module", f"must name a module, one of {', '.join(module_ids)}; got {module!r}")
+    if not isinstance(module, str) or module not in module_ids:
+        raise t.fail("module", f"must name a module, one of {', '.join(module_ids)}; got {_show(module)}")
     return BaseMount(**_part_fields(t), module=module, module_pose=_pose(t.table("module_pose", default={})))
 
 
@@ -227,22 +242,23 @@ def _connections(
     mount_names = sorted({name for m in modules for name, _ in m.mounts})
     out: list[Connection] = []
     seen: set[str] = set()
-    for t in root.tables("connections"):
+    for t in root.tables("connections", most=MAX_CONNECTIONS):
         t.allow_only(("id", "attachment", "mounts", "next", "next_module", "description"))
-        ident = check_name(t, "id", t.string("id"))
-        attachment = t.string("attachment")
-        if attachment not in attachment_ids:
-            raise t.fail("attachment", f"must name an attachment, one of {', '.join(attachment_ids)}; got {attachment!r}")
+        ident = t.name("id")
+        attachment = t.data.get("attachment")
+        if not isinstance(attachment, str) or attachment not in attachment_ids:
+            raise t.fail("attachment", f"must name an attachment, one of {', '.join(attachment_ids) or '(none defined)'}; "
+                                       f"got {_show(attachment)}")
         mounts = t.require("mounts")
         if not isinstance(mounts, list) or not mounts or not all(isinstance(m, str) for m in mounts):
-            raise t.fail("mounts", f"must be a non-empty list of mount names, got {mounts!r}")
+            raise t.fail("mounts", f"must be a non-empty list of mount names, got {_show(mounts)}")
         for m in mounts:
             if m not in mount_names:
-                raise t.fail("mounts", f"must name module mounts, each one of {', '.join(mount_names)}; got {m!r}")
+                raise t.fail("mounts", f"must name module mounts, each one of {', '.join(mount_names)}; got {_show(m)}")
         default_module = module_ids[0] if len(module_ids) == 1 else None
         next_module = t.data.get("next_module", default_module)
-        if next_module not in module_ids:
-            raise t.fail("next_module", f"must name a module, one of {', '.join(module_ids)}; got {next_module!r}")
+        if not isinstance(next_module, str) or next_module not in module_ids:
+            raise t.fail("next_module", f"must name a module, one of {', '.join(module_ids)}; got {_show(next_module)}")
         placements = _placements(t, sets)
         for mount in mounts:
             for name, pose in placements:
@@ -255,23 +271,38 @@ def _connections(
 
 
 def _placements(t: Table, sets: dict[str, list[Table]]) -> list[tuple[str, Pose]]:
-    raw = t.require("next")
-    if isinstance(raw, str):
-        if raw not in sets:
-            known = ", ".join(sets) or "(none defined)"
-            raise t.fail("next", f"must name a placement set, one of {known}; got {raw!r}")
-        items = sets[raw]
-    elif isinstance(raw, list) and raw and all(isinstance(i, dict) for i in raw):
-        items = [Table(i, t.path, f"{t.entry}.next[{k}]") for k, i in enumerate(raw)]
-    else:
-        raise t.fail("next", f"must be a list of poses or the name of a placement set, got {raw!r}")
     out = []
-    for k, item in enumerate(items):
-        name = item.data.get("name", f"p{k}")
-        if not isinstance(name, str):
-            raise item.fail("name", f"must be a non-empty string, got {name!r}")
-        check_name(item, "name", name)
+    for k, item in enumerate(_placement_tables(t, sets)):
+        name = item.name("name", default=f"p{k}")
         out.append((name, _pose(item)))
     if len({n for n, _ in out}) != len(out):
         raise t.fail("next", "placement names must be unique")
     return out
+
+
+def _placement_tables(t: Table, sets: dict[str, list[Table]]) -> list[Table]:
+    """The placements a ``[[connections]]`` entry names: a placement set or a list of poses."""
+    raw = t.require("next")
+    if isinstance(raw, str):
+        if raw not in sets:
+            known = ", ".join(sets) or "(none defined)"
+            raise t.fail("next", f"must name a placement set, one of {known}; got {_show(raw)}")
+        return sets[raw]
+    if isinstance(raw, list) and raw and all(isinstance(i, dict) for i in raw):
+        if len(raw) > MAX_ENTRIES:
+            raise t.fail("next", f"at most {MAX_ENTRIES} placements, got {len(raw)}")
+        return [Table(i, t.path, f"{t.entry}.next[{k}]") for k, i in enumerate(raw)]
+    raise t.fail("next", f"must be a list of poses or the name of a placement set, got {_show(raw)}")
+
+
+def _check_size(root: Table, sets: dict[str, list[Table]]) -> None:
+    """Refuse a catalog of more than :data:`MAX_CONNECTIONS` connections before building any:
+    each ``[[connections]]`` entry makes one per mount and placement."""
+    total = 0
+    for t in root.tables("connections", most=MAX_CONNECTIONS, why=" (the search chooses among them at every joint)"):
+        mounts, placements = t.data.get("mounts"), t.data.get("next")
+        placements = sets.get(placements, ()) if isinstance(placements, str) else placements
+        total += (len(mounts) if isinstance(mounts, list) else 1) * (len(placements) if isinstance(placements, list) else 1)
+    if total > MAX_CONNECTIONS:
+        raise root.fail("connections", f"at most {MAX_CONNECTIONS} connections (one per mount and placement of each "
+                                       f"[[connections]] entry; the search chooses among them at every joint), got {total}")

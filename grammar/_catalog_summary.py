@@ -1,13 +1,15 @@
-"""The text ``configurator catalog check`` prints: what a catalog holds and how many robots it makes."""
+"""What a catalog holds and how many robots it makes: the text ``configurator catalog check`` prints."""
 
 from __future__ import annotations
 
 import numpy as np
 
-from grammar import Catalog, Grammar
+from ._catalog import Catalog
+from ._grammar import Grammar
 
 
 def catalog_summary(catalog: Catalog, max_joints: int = 4) -> str:
+    """A few lines per part kind and the number of derivations for 1 .. ``max_joints`` joints."""
     grammar = Grammar(catalog)
     lines = [f"catalog: {catalog.name} ({catalog.path})"]
     if catalog.description:
