@@ -128,13 +128,13 @@ class Run:
         """Write every output from the study, as one set: trials.csv, pareto.json, designs/,
         pareto.png, the task copy (task.json, catalog.toml, run.json) and, with ``recording``,
         candidates.rrd. The set is published at once; a kill while writing leaves the last one."""
-        from grammar import Grammar, load_catalog
+        from grammar import Grammar
 
         from .results._results import write_outputs
         from .results._swap import output_set
         from .results._task_copy import write_task_copy
 
-        grammar = Grammar(load_catalog(self.task.catalog_path))
+        grammar = Grammar(self.task.catalog)
         study = self.study
         with output_set(self.path) as folder:
             write_outputs(folder, self.task, grammar, study)
@@ -216,11 +216,11 @@ def solve(
     is_set = None if stop is None else stop.is_set if isinstance(stop, threading.Event) else stop
     live = None
     if spawn_viewer:
-        from grammar import Grammar, load_catalog
+        from grammar import Grammar
 
         from .recording._recording import live_recording
 
-        live = live_recording(task, Grammar(load_catalog(task.catalog_path)))
+        live = live_recording(task, Grammar(task.catalog))
         if live is not None:
             callbacks.append(lambda study, trial: live(record_of_trial(trial)))
     settings = SearchSettings(storage=storage, workers=workers, sampler=task.sampler)

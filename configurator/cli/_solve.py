@@ -54,11 +54,11 @@ class Progress:
 
 def prepare(args: argparse.Namespace) -> tuple["cf.Task", Path]:
     """Every check that can fail on user input, before anything is written."""
-    from grammar import Grammar, load_catalog
+    from grammar import Grammar
 
     task = cf.load_task(args.task).with_overrides(trials=args.trials, seed=args.seed, joints=args.joints,
                                                   sampler=args.sampler)
-    Grammar(load_catalog(task.catalog_path))
+    Grammar(task.catalog)
     if args.workers < 1:
         raise cf.TaskError("command line", "", "--workers", f"must be >= 1, got {args.workers}")
     if args.storage and "://" not in args.storage:

@@ -27,7 +27,12 @@ def write_task_copy(folder: Path, task: Task, storage: str | None) -> None:
     document.setdefault("search", {}).update(joints=list(task.joints), trials=task.trials, seed=task.seed,
                                              sampler=task.sampler)
     (folder / TASK_COPY).write_text(json.dumps(document, indent=1) + "\n")
-    shutil.copyfile(task.catalog_path, folder / CATALOG_COPY)
+    if task.catalog_path.is_file():
+        shutil.copyfile(task.catalog_path, folder / CATALOG_COPY)
+    else:  # a catalog built in code: its tables
+        from grammar._toml import toml_text
+
+        (folder / CATALOG_COPY).write_text(toml_text(task.catalog.document))
     info = {"study": task.name, "storage": describe_url(storage) if storage else None, "source": str(task.path)}
     (folder / RUN_INFO).write_text(json.dumps(info, indent=1) + "\n")
 

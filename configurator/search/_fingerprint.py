@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from grammar import load_toml
+from grammar import Catalog, load_catalog
 
 from .._errors import ConfiguratorError
 from ..task._task import Task
@@ -35,7 +35,8 @@ SPACE_VERSION = 4
 EVALUATION_VERSION = 3
 #: Task fields that do not change a trial's result (how long and with which randomness to search).
 NOT_RESULTS = frozenset({"name", "path", "catalog_path", "trials", "seed", "sampler",
-                         "document"})  # the tables as read: their content is in the other fields
+                         "document",  # the tables as read: their content is in the other fields
+                         "catalog"})  # its own digest, of catalog_content
 #: Study system attribute holding the fingerprint.
 ATTR_FINGERPRINT = "configurator:fingerprint"
 #: What the task file calls a Task field, for messages.
@@ -74,18 +75,31 @@ def _digest(value: Any) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
-def catalog_content(path: Path) -> dict[str, Any]:
-    """The catalog file as parsed TOML, without its free-text description."""
-    data = load_toml(path)
-    header = dict(data.get("catalog", {}))
-    header.pop("description", None)
-    return {**data, "catalog": header}
+def catalog_content(catalog: Catalog | Path) -> Any:
+    """The parsed catalog as it bears on results (:func:`normalised`, without its name, path,
+    free-text descriptions and source tables), so the same catalog written differently (key order,
+    a placement set instead of a list, degrees instead of quarter turns, another file name) is the
+    same run. ``catalog`` may be a path, read here."""
+    if not isinstance(catalog, Catalog):
+        catalog = load_catalog(catalog)
+
+    def strip(value: Any) -> Any:
+        if isinstance(value, dict):
+            return {k: strip(v) for k, v in value.items() if k != "description"}
+        if isinstance(value, list):
+            return [strip(v) for v in value]
+        return value
+
+    content = strip(normalised(dataclasses.replace(catalog, document=None)))
+    for key in ("name", "path", "document"):
+        content.pop(key, None)
+    return content
 
 
 def run_fingerprint(task: Task) -> dict[str, Any]:
     """The fingerprint of a task's run: a digest per task field, the catalog's, and the versions."""
     fields = {f.name: _digest(getattr(task, f.name)) for f in dataclasses.fields(task) if f.name not in NOT_RESULTS}
-    return {"task": fields, "catalog": _digest(catalog_content(task.catalog_path)),
+    return {"task": fields, "catalog": _digest(catalog_content(task.catalog or task.catalog_path)),
             "space": SPACE_VERSION, "evaluation": EVALUATION_VERSION}
 
 

@@ -116,12 +116,12 @@ def _owned(objective: Callable[[optuna.Trial], tuple[float, float]]) -> Callable
 def optimize(task: Task, storage: optuna.storages.BaseStorage, sampler: str, seed: int, trials: int,
              callbacks: list[Callback]) -> optuna.Study:
     """Run ``trials`` trials of the task's study in this process with sampler seed ``seed``."""
-    from grammar import Grammar, load_catalog
+    from grammar import Grammar
 
     from ._search import CandidateFailed, Objective, known_results, make_sampler
 
     study = create_study(task, storage, make_sampler(sampler, seed))
-    objective = Objective(task, Grammar(load_catalog(task.catalog_path)), known_results(study), sampler)
+    objective = Objective(task, Grammar(task.catalog), known_results(study), sampler)
     if sampler == "tpe-plain":  # the search before issue 12, kept for comparison
         study.optimize(_owned(objective), n_trials=trials, catch=(CandidateFailed,), callbacks=callbacks)
     else:

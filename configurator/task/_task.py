@@ -12,7 +12,23 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from grammar import AT_BASE, SURFACE, Environment, Obstacle, Table, load_toml, resolve_catalog_path, rotation_from_rpy
+from grammar import (
+    AT_BASE,
+    MAX_JOINTS,
+    SURFACE,
+    Catalog,
+    Environment,
+    Grammar,
+    Obstacle,
+    Table,
+    catalog_from_dict,
+    load_catalog,
+    load_toml,
+    resolve_catalog_path,
+    rotation_from_rpy,
+)
+from grammar._limits import MAX_ENTRIES
+from grammar._toml import _show
 from grammar._spatial import homogeneous
 
 from .._errors import TaskError
@@ -49,6 +65,7 @@ class Task:
         targets: the end-effector targets.
         document: the task's tables as read or given (before validation turned them into fields).
         environment: the mounting surface and the obstacles around the robot.
+        catalog: the parsed catalog (read from ``catalog_path``, or given in code).
     """
 
     name: str
@@ -64,6 +81,7 @@ class Task:
     sampler: str = "tpe"
     document: dict[str, Any] | None = None  #: the tables as read (for a copy of the task)
     environment: Environment = Environment()
+    catalog: Catalog | None = None
 
     def with_overrides(self, **overrides: Any) -> "Task":
         """This task with ``trials``, ``seed``, ``joints`` or ``sampler`` replaced, validated."""
@@ -81,30 +99,30 @@ def load_task(path: str | Path) -> Task:
     return task_from_dict(load_toml(path, TaskError), source=path)
 
 
-def task_from_dict(data: dict[str, Any], *, source: str | Path = "<task>", relative_to: Path | None = None) -> Task:
+def task_from_dict(data: dict[str, Any], *, source: str | Path = "<task>", relative_to: Path | None = None,
+                   catalog: Catalog | None = None) -> Task:
     """A task from the same tables a task file holds (``examples/README.md``), validated alike.
 
     Args:
         data: the task as nested dicts and lists, e.g. ``{"name": ..., "catalog": ..., "base": {...},
-            "search": {...}, "targets": [{"position": [x, y, z]}]}``.
+            "search": {...}, "targets": [{"position": [x, y, z]}]}``. ``catalog`` may be a catalog's
+            name or file, a :class:`grammar.Catalog`, or a catalog's tables (a dict).
         source: what error messages name (a file path, or a label for a task built in code).
         relative_to: the folder a catalog path is relative to (default: the source file's
             folder, or the working directory for a task built in code).
+        catalog: a catalog built in code (``grammar.catalog_from_dict``); then ``data`` needs no
+            ``catalog`` key.
     """
     path = Path(source)
     if relative_to is None:
         relative_to = path.parent if path.suffix == ".toml" else Path.cwd()
     root = Table(data, str(source), "", TaskError)
     root.allow_only(("name", "catalog", "description", "base", "search", "payload", "targets", "environment"))
-    name = root.string("name")
-    if "/" in name or name.startswith("."):
-        raise root.fail("name", f"must be a plain folder name (no '/', not starting with '.'), got {name!r}")
-    catalog_path = resolve_catalog_path(root.string("catalog"), relative_to=relative_to)
-    if not catalog_path.is_file():
-        raise root.fail(
-            "catalog",
-            f"must name a catalog under catalogs/ or a catalog file; {catalog_path} does not exist",
-        )
+    name = root.name("name")
+    if name.startswith("."):
+        raise root.fail("name", f"must be a plain folder name, not starting with '.', got {name!r}")
+    root.text("description")
+    catalog, catalog_path = _catalog(root, catalog, relative_to)
 
     base = root.table("base")
     base.allow_only(("x", "y", "z"))
@@ -113,15 +131,12 @@ def task_from_dict(data: dict[str, Any], *, source: str | Path = "<task>", relat
     search = root.table("search")
     search.allow_only(("joints", "trials", "seed", "within_rating", "sampler"))
     joints = search.require("joints")
-    if not isinstance(joints, list) or not joints:
-        raise search.fail("joints", f"must be a non-empty list of joint counts, e.g. [2, 3], got {joints!r}")
-    joint_counts = tuple(sorted({search.check_integer("joints", n, low=1) for n in joints}))
-    trials = search.integer("trials", low=1)
-    if trials > MAX_TRIALS:
-        raise search.fail("trials", f"must be <= {MAX_TRIALS} (the limit of one run; resume to add more), got {trials}")
-    seed = search.integer("seed", default=0, low=0)
-    if seed > MAX_SEED:
-        raise search.fail("seed", f"must be <= {MAX_SEED} (2**32 - 1, the samplers' range), got {seed}")
+    if not isinstance(joints, list) or not joints or len(joints) > MAX_JOINTS:
+        raise search.fail("joints", f"must be a list of 1 to {MAX_JOINTS} joint counts, e.g. [2, 3], got {_show(joints)}")
+    joint_counts = _joint_counts(search, "joints", [search.check_integer("joints", n, low=1, high=MAX_JOINTS)
+                                                    for n in joints], catalog)
+    trials = search.integer("trials", low=1, high=MAX_TRIALS)
+    seed = search.integer("seed", default=0, low=0, high=MAX_SEED)
     within_rating = search.data.get("within_rating", False)
     if not isinstance(within_rating, bool):
         raise search.fail("within_rating", f"must be true or false, got {within_rating!r}")
@@ -131,17 +146,54 @@ def task_from_dict(data: dict[str, Any], *, source: str | Path = "<task>", relat
     if root.has("payload"):
         p = root.table("payload")
         p.allow_only(("mass",))
-        payload = p.number("mass", low=0.0)
+        payload = p.mass("mass", low_open=False)
 
-    targets = tuple(_target(t) for t in root.tables("targets", id_key="name"))
+    targets = tuple(_target(t) for t in root.tables("targets", id_key="name", most=MAX_TARGETS,
+                                                      why=" (each is IK work in every trial)"))
     if not targets:
         raise root.fail("targets", "at least one [[targets]] entry with a position is required")
-    if len(targets) > MAX_TARGETS:
-        raise root.fail("targets", f"at most {MAX_TARGETS} [[targets]] entries (each is IK work in every trial), "
-                                   f"got {len(targets)}")
     environment = _environment(root, base_ranges, targets)
+    if not isinstance(data.get("catalog"), str):  # a catalog given in code: the document names where it came from
+        data = {**data, "catalog": str(catalog_path)}
     return Task(name, path, catalog_path, base_ranges, joint_counts, trials, seed, payload, within_rating, targets,
-                sampler, data, environment)
+                sampler, data, environment, catalog)
+
+
+def _catalog(root: Table, given: Catalog | None, relative_to: Path) -> tuple[Catalog, Path]:
+    """The task's catalog and its path: given in code, a Catalog or tables under ``catalog``, or a
+    catalog's name or file read here (its errors name the catalog file)."""
+    value = root.data.get("catalog")
+    if given is None and isinstance(value, Catalog):
+        given = value
+    elif given is None and isinstance(value, dict):
+        given = catalog_from_dict(value, source=f"{root.path}: catalog")
+    if given is not None:
+        if not isinstance(given, Catalog):
+            raise root.fail("catalog", f"must be a grammar.Catalog, got {type(given).__name__}")
+        # The run folder keeps a copy of the catalog's tables: they must still say what it holds.
+        if given.document is None or catalog_from_dict(given.document, source=given.path, default_name=given.name) != given:
+            raise root.fail("catalog", "must be a Catalog made by grammar.catalog_from_dict or load_catalog and not "
+                                       "changed since (its tables are what the run folder keeps)")
+        return given, Path(given.path)
+    catalog_path = resolve_catalog_path(root.file_path("catalog"), relative_to=relative_to)
+    if not catalog_path.is_file():
+        raise root.fail(
+            "catalog",
+            f"must name a catalog under catalogs/ or a catalog file; {catalog_path} does not exist",
+        )
+    return load_catalog(catalog_path), catalog_path
+
+
+def _joint_counts(t: Table, key: str, counts: Sequence[int], catalog: Catalog) -> tuple[int, ...]:
+    """Sorted distinct joint counts, each one the catalog can make (some derivation has that many joints)."""
+    grammar = Grammar(catalog)
+    out = tuple(sorted(set(counts)))
+    for n in out:
+        if grammar.count(n) == 0:
+            can = [k for k in range(1, MAX_JOINTS + 1) if grammar.count(k)]
+            raise t.fail(key, f"catalog {catalog.name} makes no robot with {n} joints; it makes "
+                              f"{', '.join(map(str, can)) or 'none'} (at most {MAX_JOINTS})")
+    return out
 
 
 def _environment(root: Table, base_ranges: tuple[tuple[float, float], ...], targets: tuple[Target, ...]) -> Environment:
@@ -162,37 +214,33 @@ def _environment(root: Table, base_ranges: tuple[tuple[float, float], ...], targ
     else:
         if not isinstance(value, (int, float)):
             raise env.fail("surface", f"must be true (at the base), false (none) or a height [m], got {value!r}")
-        surface = env.check_number("surface", value)
+        surface = env.length("surface")
         if surface >= highest:
             raise env.fail("surface", f"must lie below some target (highest z = {highest:g} m), got {surface:g}")
     obstacles, seen = [], set()
-    for t in env.tables("obstacles", id_key="name"):
+    for t in env.tables("obstacles", id_key="name", most=MAX_ENTRIES):
         t.allow_only(("name", "size", "position", "rpy_deg"))
-        name = t.string("name")
+        name = t.name("name")
         if name in seen or name == SURFACE:
             raise t.fail("name", f"obstacle names must be unique and not {SURFACE!r}, got {name!r} twice or reserved")
         seen.add(name)
-        size = np.array(t.vector("size"))
+        size = np.array(t.position("size"))
         if np.any(size <= 0.0):
             raise t.fail("size", f"every edge length must be > 0 m, got {size.tolist()}")
-        rpy = np.radians(t.vector("rpy_deg", default=(0.0, 0.0, 0.0)))
-        obstacles.append(Obstacle(name, size, homogeneous(rotation_from_rpy(*rpy), t.vector("position"))))
+        rpy = np.radians(t.angles_deg("rpy_deg", default=(0.0, 0.0, 0.0)))
+        obstacles.append(Obstacle(name, size, homogeneous(rotation_from_rpy(*rpy), t.position("position"))))
     return Environment(surface, tuple(obstacles))
 
 
 def _target(t: Table) -> Target:
     t.allow_only(("name", "position", "rpy_deg", "axis"))
-    position = np.array(t.vector("position"))
+    if t.has("name"):
+        t.name("name")
+    position = np.array(t.position("position"))
     if t.has("rpy_deg") and t.has("axis"):
         raise t.fail("axis", "give rpy_deg (a full orientation) or axis (a tool direction), not both")
-    rotation = rotation_from_rpy(*np.radians(t.vector("rpy_deg"))) if t.has("rpy_deg") else None
-    axis = None
-    if t.has("axis"):
-        axis = np.array(t.vector("axis"))
-        norm = float(np.linalg.norm(axis))
-        if norm < 1e-9:
-            raise t.fail("axis", f"must be a non-zero direction, got {axis.tolist()}")
-        axis = axis / norm
+    rotation = rotation_from_rpy(*np.radians(t.angles_deg("rpy_deg"))) if t.has("rpy_deg") else None
+    axis = np.array(t.direction("axis")) if t.has("axis") else None
     return Target(position, rotation, axis)
 
 
@@ -208,28 +256,20 @@ def with_overrides(
     or as a sequence of counts); errors name the command-line option."""
     from dataclasses import replace
 
-    where = "command line"
+    cli = Table({}, "command line", "", TaskError)  # the same rules as the task file's, naming the option
     if trials is not None:
-        if not 1 <= trials <= MAX_TRIALS:
-            raise TaskError(where, "", "--trials", f"must be 1 .. {MAX_TRIALS} (the limit of one run), got {trials}")
-        task = replace(task, trials=trials)
+        task = replace(task, trials=cli.check_integer("--trials", trials, low=1, high=MAX_TRIALS))
     if seed is not None:
-        if not 0 <= seed <= MAX_SEED:
-            raise TaskError(where, "", "--seed", f"must be 0 .. {MAX_SEED} (the samplers' range), got {seed}")
-        task = replace(task, seed=seed)
+        task = replace(task, seed=cli.check_integer("--seed", seed, low=0, high=MAX_SEED))
     if sampler is not None:
-        if sampler not in SAMPLERS:
-            raise TaskError(where, "", "--sampler", f"must be one of {', '.join(SAMPLERS)}, got {sampler!r}")
-        task = replace(task, sampler=sampler)
+        task = replace(task, sampler=Table({"--sampler": sampler}, "command line", "", TaskError).choice("--sampler", SAMPLERS))
     if joints is not None and not isinstance(joints, str):
         joints = ",".join(str(n) for n in joints)
     if joints is not None:
         try:
-            counts = tuple(sorted({int(n) for n in joints.split(",")}))
+            counts = [int(n) for n in joints.split(",")]
         except ValueError:
-            raise TaskError(where, "", "--joints", f"must be joint counts separated by commas, e.g. 2,3; got {joints!r}") from None
-        if not counts or min(counts) < 1:
-            raise TaskError(where, "", "--joints", f"joint counts must be >= 1, got {joints!r}")
-        task = replace(task, joints=counts)
+            raise cli.fail("--joints", f"must be joint counts separated by commas, e.g. 2,3; got {_show(joints)}") from None
+        counts = [cli.check_integer("--joints", n, low=1, high=MAX_JOINTS) for n in counts]
+        task = replace(task, joints=_joint_counts(cli, "--joints", counts, task.catalog))
     return task
-

@@ -58,13 +58,13 @@ BAD = {
     "inverted range": (("x = [-1.0, 0.0]", "x = [0.0, -1.0]"), "base: x", "low <= high must hold, got low=0, high=-1"),
     "nan": (("mass = 0.5", "mass = nan"), "payload: mass", "finite"),
     "no targets": (("[[targets]]\nposition = [0.2, 0.0, 0.3]\n[[targets]]\nposition = [0.2, 0.1, 0.3]\naxis = [0, 0, 2]\n", ""), "targets", "at least one"),
-    "non-positive trials": (("trials = 5", "trials = 0"), "search: trials", "must be >= 1"),
+    "non-positive trials": (("trials = 5", "trials = 0"), "search: trials", "must be >= 1 and <= 100000, got 0"),
     "unknown catalog": (('catalog = "actuator_module"', 'catalog = "lego"'), "catalog", "must name a catalog"),
-    "bad joints": (("joints = [2, 3]", "joints = [0]"), "search: joints", "must be >= 1"),
+    "bad joints": (("joints = [2, 3]", "joints = [0]"), "search: joints", "must be >= 1 and <= 12, got 0"),
     "zero axis": (("axis = [0, 0, 2]", "axis = [0, 0, 0]"), "targets[1]: axis", "non-zero"),
     "unknown sampler": (("seed = 1", 'seed = 1\nsampler = "cmaes"'), "search: sampler", "must be one of tpe, tpe-plain, nsga2, random"),
-    "budget past the limit": (("trials = 5", "trials = 1000000000000"), "search: trials", "must be <= 100000"),
-    "seed past the samplers' range": (("seed = 1", "seed = 4294967296"), "search: seed", "must be <= 4294967295"),
+    "budget past the limit": (("trials = 5", "trials = 1000000000000"), "search: trials", "must be >= 1 and <= 100000, got 1000000000000"),
+    "seed past the samplers' range": (("seed = 1", "seed = 4294967296"), "search: seed", "must be >= 0 and <= 4294967295, got 4294967296"),
     "too many targets": (("[[targets]]\nposition = [0.2, 0.0, 0.3]\n", "[[targets]]\nposition = [0.2, 0.0, 0.3]\n" * 1001),
                          "targets", "at most 1000 [[targets]] entries"),
 }
@@ -77,8 +77,8 @@ def test_bad_task_is_one_line_exit_2_and_writes_nothing(tmp_path: Path, capsys: 
 
 @pytest.mark.parametrize(
     "flags, rule",
-    [(["--trials", "0"], "--trials: must be 1 .. 100000"), (["--trials", "100001"], "--trials: must be 1 .. 100000"),
-     (["--seed", str(2**32)], "--seed: must be 0 .. 4294967295"), (["--joints", "a,b"], "--joints"), (["--workers", "0"], "--workers"),
+    [(["--trials", "0"], "--trials: must be >= 1 and <= 100000"), (["--trials", "100001"], "--trials: must be >= 1 and <= 100000"),
+     (["--seed", str(2**32)], "--seed: must be >= 0 and <= 4294967295"), (["--joints", "a,b"], "--joints"), (["--workers", "0"], "--workers"),
      (["--sampler", "grid"], "--sampler: must be one of tpe, tpe-plain, nsga2, random")],
 )
 def test_bad_flags(tmp_path: Path, capsys: pytest.CaptureFixture, flags: list[str], rule: str) -> None:
@@ -96,4 +96,4 @@ def test_bad_input_from_the_shell_has_no_traceback(tmp_path: Path) -> None:
                           capture_output=True, text=True)
     assert proc.returncode == 2
     assert proc.stderr.strip().count("\n") == 0 and "Traceback" not in proc.stderr
-    assert "search: trials: must be >= 1, got -3" in proc.stderr
+    assert "search: trials: must be >= 1 and <= 100000, got -3" in proc.stderr

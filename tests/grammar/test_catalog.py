@@ -148,7 +148,7 @@ BAD = {
     "unknown key": (("rated_torque = 5.0", "rated_torque = 5.0\ncolour = 3"), "modules[m].joint: colour", "allowed keys are"),
     "malformed TOML": (("[catalog]", "[catalog"), "", "malformed TOML"),
     "unknown placement set": (("next = [{ quarter_turns = [0, 0, 0] }, { quarter_turns = [1, 0, 0] }]", 'next = "many"'), "connections[c]: next", "placement set"),
-    "bad quarter turns": (("quarter_turns = [1, 0, 0]", "quarter_turns = [1.5, 0, 0]"), "connections[c].next[1]: quarter_turns", "whole numbers"),
+    "bad quarter turns": (("quarter_turns = [1, 0, 0]", "quarter_turns = [1.5, 0, 0]"), "connections[c].next[1]: quarter_turns", "must be a whole number"),
     "NaN number": (("rated_torque = 5.0", "rated_torque = nan"), "modules[m].joint: rated_torque", "finite"),
     "zero-size box": (("size_per_length = [0, 0, 1]", "size_per_length = [0, 0, 0]"), "attachments[a].boxes[0]: size",
                       "every edge must be > 0 m or grow with size_per_length; edge z is 0"),
