@@ -1,14 +1,22 @@
-"""Re-derive every number of a run's ``pareto.json`` from the URDFs it wrote, with pinocchio and
-coal only: none of the project's kinematics, torque or overlap code is used here.
+"""Re-derive every number of a run's ``pareto.json`` from the URDFs it wrote and the task and
+catalog copies the run folder keeps, with pinocchio and coal only: none of the project's
+kinematics, torque or overlap code is used here.
 
-Per design and target posture ``q``: ``q`` within the URDF's joint limits; the end effector's
-position (pinocchio forward kinematics of the ``end_effector`` frame) against ``reached``; its
-distance to ``position`` against ``error``; ``computeGeneralizedGravity`` against ``torque``; the
-sums against ``e_x`` and ``e_tau``; ``|tau| <= effort`` (the URDF's rated torque) against
-``within_rating``; and the collision pairs (:mod:`._urdf_parts`) and the environment written in
-``pareto.json`` with coal's signed distances: no pair may penetrate beyond its allowance, and the
-least distance plus allowance over all postures must equal the reported ``clearance``.
-Everything must agree to :data:`TOLERANCE`.
+The world comes from ``task.json`` and ``catalog.toml`` (:mod:`._reference`), never from
+``pareto.json``: the surface rule, the obstacles, the targets, the payload, the base box, the
+joints' limits and ratings; what ``pareto.json`` repeats of it must agree. Per design, each
+design's surface height is recomputed from the rule and the URDF's base mount. Per target
+posture ``q``: ``q`` within the URDF's joint limits; the end effector's position (pinocchio forward
+kinematics of the ``end_effector`` frame) against ``reached``; its distance to the task's target
+against ``error``; ``computeGeneralizedGravity`` against ``torque``; the sums against ``e_x`` and
+``e_tau``; ``|tau| <= effort`` (the URDF's rated torque) against ``within_rating``; and the
+collision pairs (:mod:`._urdf_parts`), the task's obstacles and surface with coal's signed
+distances: no pair may penetrate beyond its allowance, and the least distance plus allowance
+over all postures must equal the reported ``clearance``. Everything must agree to
+:data:`TOLERANCE`.
+
+A check of another kind (a simulator's model of the same URDF) is one more function of
+``(run_dir, design, reference) -> problems`` in :data:`EXTRA_CHECKS`.
 """
 
 from __future__ import annotations
@@ -18,15 +26,17 @@ import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 
 from .._errors import ConfiguratorError
 from .._files import PARETO_NAME
-from ._urdf_parts import PartTree, part_tree
+from ._reference import TOLERANCE, Reference, design_problems, front_problems, read_reference, surface_height, surface_problem
+from ._urdf_parts import part_tree
 
-TOLERANCE = 1e-6  #: [m], [N m], [rad]: the largest disagreement that passes
+#: Further checks of one design, each ``(run_dir, design, reference) -> problems`` (lines).
+EXTRA_CHECKS: list[Callable[[Path, dict[str, Any], Reference], list[str]]] = []
 
 
 @dataclass(frozen=True)
@@ -55,19 +65,18 @@ def _point_box(point: np.ndarray, size: np.ndarray, R: np.ndarray, p: np.ndarray
 
 
 class _Environment:
-    """The fixed bodies written in pareto.json, as coal shapes."""
+    """The task's fixed bodies as coal shapes: its obstacles and the surface at ``surface_z`` [m]."""
 
-    def __init__(self, data: dict[str, Any], surface_z: float | None) -> None:
+    def __init__(self, ref: Reference, surface_z: float | None) -> None:
         import coal
 
-        self.obstacles = [(o["name"], coal.Box(*o["size"]), np.array(o["size"], float),
-                           np.array(o["rotation"], float), np.array(o["position"], float))
-                          for o in data.get("obstacles", [])]
+        self.obstacles = [(o.name, coal.Box(*o.size), np.asarray(o.size, float), o.T_world_box[:3, :3].copy(),
+                           o.T_world_box[:3, 3].copy()) for o in ref.environment.obstacles]
         self.surface = None if surface_z is None else coal.Halfspace(np.array([0.0, 0.0, 1.0]), float(surface_z))
 
 
-def verify_design(run_dir: Path, design: dict[str, Any], joint_overlap: float, environment: dict[str, Any]) -> DesignCheck:
-    """Check one design of ``pareto.json`` against its URDF (see the module docstring)."""
+def verify_design(run_dir: Path, design: dict[str, Any], ref: Reference) -> DesignCheck:
+    """Check one design of ``pareto.json`` against its URDF and the run's task (see the module docstring)."""
     import coal
     import pinocchio as pin
 
@@ -76,11 +85,28 @@ def verify_design(run_dir: Path, design: dict[str, Any], joint_overlap: float, e
     geom = pin.buildGeomFromUrdf(model, str(urdf), pin.GeometryType.COLLISION)
     data, gdata = model.createData(), pin.GeometryData(geom)
     tree = part_tree(urdf)
-    env = _Environment(environment, design.get("surface_z"))
+    joint_overlap = ref.catalog.joint_overlap
     ee = model.getFrameId("end_effector")
     base_frame = model.getFrameId(tree.base)
     links = [model.frames[g.parentFrame].name for g in geom.geometryObjects]
-    problems: list[str] = []
+
+    # What the task says this design stands in: the base fixed, so the base mount's boxes at q = 0.
+    q0 = pin.neutral(model)
+    pin.framesForwardKinematics(model, data, q0)
+    pin.updateGeometryPlacements(model, data, geom, gdata, q0)
+    T_world_base = data.oMf[base_frame].homogeneous.copy()
+    base_boxes = [(np.asarray(g.geometry.halfSide, float), gdata.oMg[k].homogeneous.copy())
+                  for k, g in enumerate(geom.geometryObjects) if links[k] == tree.base and isinstance(g.geometry, coal.Box)]
+    limits = {model.names[j]: (float(model.lowerPositionLimit[model.joints[j].idx_q]),
+                               float(model.upperPositionLimit[model.joints[j].idx_q]),
+                               float(model.effortLimit[model.joints[j].idx_v])) for j in range(1, model.njoints)}
+    problems = design_problems(design, urdf, ref, T_world_base, limits)
+    surface_z = surface_height(ref, base_boxes, T_world_base)
+    if (line := surface_problem(design.get("surface_z"), surface_z)) is not None:
+        problems.append(line)
+    for check in EXTRA_CHECKS:
+        problems += check(run_dir, design, ref)
+    env = _Environment(ref, surface_z)
     pairs = [(i, j, tree.allowance(links[i], links[j], joint_overlap))
              for i in range(len(links)) for j in range(i + 1, len(links))]
     pairs = [(i, j, a) for i, j, a in pairs if a is not None]
@@ -90,7 +116,7 @@ def verify_design(run_dir: Path, design: dict[str, Any], joint_overlap: float, e
     e_x = e_tau = 0.0
     worst_rating = -math.inf
     clearance = math.inf
-    for k, target in enumerate(design["targets"]):
+    for k, (target, task_target) in enumerate(zip(design["targets"], ref.task.targets)):
         q = np.zeros(model.nq)
         for name, angle in target["q"].items():
             q[model.joints[model.getJointId(name)].idx_q] = angle
@@ -103,7 +129,7 @@ def verify_design(run_dir: Path, design: dict[str, Any], joint_overlap: float, e
         if np.linalg.norm(reached - np.array(target["reached"])) > TOLERANCE:
             problems.append(f"{where}: reached {np.round(target['reached'], 6).tolist()} but the URDF gives "
                             f"{np.round(reached, 6).tolist()} m")
-        error = float(np.linalg.norm(reached - np.array(target["position"])))
+        error = float(np.linalg.norm(reached - task_target.position))
         if abs(error - target["error"]) > TOLERANCE:
             problems.append(f"{where}: error {target['error']:.6g} m reported, {error:.6g} m from the URDF")
         tau = pin.computeGeneralizedGravity(model, data, q)
@@ -151,7 +177,8 @@ def verify_design(run_dir: Path, design: dict[str, Any], joint_overlap: float, e
 
 
 def verify_run(run_dir: str | Path) -> list[DesignCheck]:
-    """Check every design of a run folder's ``pareto.json``."""
+    """Check every design of a run folder's ``pareto.json`` against its URDFs and the run's task
+    and catalog copies; a first check with trial -1 holds what concerns the whole run."""
     run_dir = Path(run_dir)
     path = run_dir / PARETO_NAME
     try:
@@ -162,12 +189,13 @@ def verify_run(run_dir: str | Path) -> list[DesignCheck]:
         raise ConfiguratorError(f"{path}: not a pareto.json ({exc})") from None
     if not isinstance(front, dict) or not isinstance(front.get("designs"), list):
         raise ConfiguratorError(f"{path}: designs: must be a list of designs")
-    overlap = float(front.get("joint_overlap", 0.0))
-    environment = front.get("environment") or {}
+    ref = read_reference(run_dir)
     out = []
+    if problems := front_problems(front, ref):
+        out.append(DesignCheck(-1, 0, tuple(problems), math.nan))
     for design in front["designs"]:
         try:
-            out.append(verify_design(run_dir, design, overlap, environment))
+            out.append(verify_design(run_dir, design, ref))
         except (KeyError, TypeError, ValueError, OSError, RuntimeError) as exc:
             out.append(DesignCheck(int(design.get("trial", -1)), 0, (f"cannot be checked: {type(exc).__name__}: {exc}",),
                                    math.nan))
@@ -180,8 +208,10 @@ def verify_command(args: argparse.Namespace) -> int:
     checks = verify_run(args.run_dir)
     bad = [c for c in checks if c.problems]
     for c in bad:
-        print(f"trial {c.trial}: " + "; ".join(c.problems))
-    postures = sum(c.postures for c in checks)
-    verdict = "all agree with the URDFs" if not bad else f"{len(bad)} disagree beyond {TOLERANCE:g}"
-    print(f"verify {args.run_dir}: {len(checks)} designs, {postures} postures (pinocchio + coal): {verdict}")
+        print(("the run" if c.trial < 0 else f"trial {c.trial}") + ": " + "; ".join(c.problems))
+    designs = [c for c in checks if c.trial >= 0]
+    postures = sum(c.postures for c in designs)
+    verdict = ("all agree with the URDFs and the task" if not bad
+               else f"{len(bad)} disagree beyond {TOLERANCE:g}" + (" (the run's world among them)" if bad[0].trial < 0 else ""))
+    print(f"verify {args.run_dir}: {len(designs)} designs, {postures} postures (pinocchio + coal): {verdict}")
     return 1 if bad else 0

@@ -1,4 +1,7 @@
-"""`configurator verify`: passes on a run as written, fails on every kind of doctored run."""
+"""`configurator verify`: passes on a run as written, fails on every kind of doctored run.
+
+The run is the shelf task (a surface at the base and an obstacle), so the world verify takes from
+the task copy has every kind of thing in it."""
 
 from __future__ import annotations
 
@@ -16,10 +19,10 @@ from configurator.cli._cli import main
 from configurator.evaluation._candidate import build, posture_check
 from configurator.evaluation._design import Design
 from configurator.task._task import load_task
-from grammar import Grammar, load_catalog
+from grammar import Environment, Grammar, load_catalog
 
 ROOT = Path(__file__).resolve().parents[2]
-TASK = ROOT / "examples" / "lighting.toml"
+TASK = ROOT / "examples" / "shelf.toml"
 
 
 @pytest.fixture(scope="module")
@@ -40,11 +43,12 @@ def _verify(run_dir: Path, capsys: pytest.CaptureFixture) -> tuple[int, str]:
     return code, capsys.readouterr().out
 
 
-def _edit(run_dir: Path, change) -> None:
-    path = run_dir / "pareto.json"
-    front = json.loads(path.read_text())
-    change(front["designs"][0])
-    path.write_text(json.dumps(front))
+def _edit(run_dir: Path, change, name: str = "pareto.json", whole: bool = False) -> None:
+    """Apply ``change`` to design 0 of pareto.json (or to the whole of the JSON file ``name``)."""
+    path = run_dir / name
+    document = json.loads(path.read_text())
+    change(document if whole else document["designs"][0])
+    path.write_text(json.dumps(document))
 
 
 def test_verify_passes_on_a_run_as_written(run: Path, capsys: pytest.CaptureFixture) -> None:
@@ -55,6 +59,7 @@ def test_verify_passes_on_a_run_as_written(run: Path, capsys: pytest.CaptureFixt
     front = json.loads((run / "pareto.json").read_text())
     assert all(d["clearance"] >= -1e-6 for d in front["designs"])
     assert front["environment"]["surface"] == "base" and front["joint_overlap"] == 0.0
+    assert [o["name"] for o in front["environment"]["obstacles"]] == ["shelf_board"]
     with open(run / "trials.csv") as f:
         rows = list(csv.DictReader(f))
     assert all(float(r["clearance"]) >= -1e-6 for r in rows if r["feasible"] == "True")
@@ -63,7 +68,9 @@ def test_verify_passes_on_a_run_as_written(run: Path, capsys: pytest.CaptureFixt
 def test_verify_fails_on_a_moved_target(copy: Path, capsys: pytest.CaptureFixture) -> None:
     _edit(copy, lambda d: d["targets"][0]["position"].__setitem__(0, d["targets"][0]["position"][0] + 0.01))
     code, out = _verify(copy, capsys)
-    assert code == 1 and re.search(r"trial \d+: target 0: error", out), out
+    # The error is taken against the task's target, so only the position itself disagrees.
+    assert code == 1 and re.search(r"trial \d+: target 0: position \[0.21, -0.12, 0.4\] in pareto.json", out), out
+    assert "error" not in out, out
 
 
 def test_verify_fails_on_a_changed_torque(copy: Path, capsys: pytest.CaptureFixture) -> None:
@@ -126,3 +133,64 @@ def test_verify_of_a_folder_without_a_run_is_exit_2(tmp_path: Path, capsys: pyte
     assert main(["verify", str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "pareto.json" in err
+
+
+def test_verify_fails_on_a_raised_surface_with_a_consistent_clearance(copy: Path, capsys: pytest.CaptureFixture) -> None:
+    # surface_z 10 mm higher and the clearance that surface gives (the project's own check, which
+    # agrees with coal on the run as written): only the task's surface rule can tell.
+    front = json.loads((copy / "pareto.json").read_text())
+    d = front["designs"][0]
+    task = load_task(TASK)
+    assembly = build(Grammar(task.catalog), Design.from_json(d["design"]))
+    chain = assembly.chain().with_payload(task.payload)
+    raised = Environment(d["surface_z"] + 0.01, task.environment.obstacles)
+    Q = np.array([[t["q"][f"joint_{i}"] for i in range(1, chain.dof + 1)] for t in d["targets"]])
+    clearance = float(np.min(posture_check(assembly, chain, raised).clearance(Q)))
+    assert clearance < d["clearance"] - 1e-3, "the raised surface is the nearest thing at some posture"
+    d.update(surface_z=d["surface_z"] + 0.01, clearance=clearance)
+    (copy / "pareto.json").write_text(json.dumps(front))
+    code, out = _verify(copy, capsys)
+    assert code == 1 and f"trial {d['trial']}: surface_z" in out and "the task's surface rule gives" in out, out
+    assert out.count("\n") == 2, out  # that design's line and the summary
+
+
+def test_verify_fails_on_a_moved_obstacle(copy: Path, capsys: pytest.CaptureFixture) -> None:
+    _edit(copy, lambda f: f["environment"]["obstacles"][0]["position"].__setitem__(2, 0.26), whole=True)
+    code, out = _verify(copy, capsys)
+    assert code == 1 and "the run: obstacle 'shelf_board'" in out and "0.26" in out, out
+
+
+def test_verify_fails_on_a_surface_rule_changed_in_pareto_json(copy: Path, capsys: pytest.CaptureFixture) -> None:
+    _edit(copy, lambda f: f["environment"].update(surface=None), whole=True)
+    code, out = _verify(copy, capsys)
+    assert code == 1 and "the run: environment surface None in pareto.json, 'base' in task.json" in out, out
+
+
+@pytest.mark.parametrize("change, line", [
+    (lambda t: t["targets"][0]["position"].__setitem__(2, 0.41), "target 0: position [0.2, -0.12, 0.4] in pareto.json, "
+                                                               "[0.2, -0.12, 0.41] m in task.json"),
+    (lambda t: t["payload"].update(mass=0.4), "payload 0.3 kg in the URDF, 0.4 kg in task.json"),
+    (lambda t: t["environment"]["obstacles"][0].update(position=[-0.46, 0.0, 0.3]), "the run: obstacle 'shelf_board'"),
+    (lambda t: t["environment"].update(surface=False), "the run: environment surface 'base' in pareto.json, None in task.json"),
+    (lambda t: t["base"].update(x=[-1.0, -0.9]), "outside task.json's [base] x = [-1, -0.9]"),
+], ids=["target", "payload", "obstacle", "surface", "base box"])
+def test_verify_fails_on_a_task_copy_that_differs(copy: Path, capsys: pytest.CaptureFixture, change, line: str) -> None:
+    _edit(copy, change, name="task.json", whole=True)
+    code, out = _verify(copy, capsys)
+    assert code == 1 and line in out, out
+
+
+def test_verify_fails_on_a_catalog_copy_with_another_rating(copy: Path, capsys: pytest.CaptureFixture) -> None:
+    path = copy / "catalog.toml"
+    text = path.read_text()
+    assert text.count("rated_torque = 22.0") == 1
+    path.write_text(text.replace("rated_torque = 22.0", "rated_torque = 11.0"))
+    code, out = _verify(copy, capsys)
+    assert code == 1 and "joint_1: limits" in out and "11 N m" in out, out
+
+
+def test_verify_of_a_run_without_its_task_copy_is_exit_2(copy: Path, capsys: pytest.CaptureFixture) -> None:
+    (copy / "task.json").unlink()
+    assert main(["verify", str(copy)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "task.json" in err
