@@ -77,9 +77,10 @@ def _digest(value: Any) -> str:
 
 def catalog_content(catalog: Catalog | Path) -> Any:
     """The parsed catalog as it bears on results (:func:`normalised`, without its name, path,
-    free-text descriptions and source tables), so the same catalog written differently (key order,
-    a placement set instead of a list, degrees instead of quarter turns, another file name) is the
-    same run. ``catalog`` may be a path, read here."""
+    free-text descriptions and source tables; a module's mounts by name), so the same catalog
+    written differently (key order, comments, degrees instead of quarter turns, another file name
+    or description) is the same run. The order of array entries counts: it orders the search's
+    choices. ``catalog`` may be a path, read here."""
     if not isinstance(catalog, Catalog):
         catalog = load_catalog(catalog)
 
@@ -93,6 +94,8 @@ def catalog_content(catalog: Catalog | Path) -> Any:
     content = strip(normalised(dataclasses.replace(catalog, document=None)))
     for key in ("name", "path", "document"):
         content.pop(key, None)
+    for module in content["modules"]:  # a table's keys: their order means nothing (the grammar takes a set)
+        module["mounts"] = sorted(module["mounts"], key=lambda pair: pair[0])
     return content
 
 

@@ -4,13 +4,17 @@ from __future__ import annotations
 
 import subprocess
 import sys
+import tomllib
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from configurator.cli._cli import main
-from configurator.task._task import load_task
+from configurator._errors import TaskError
+from configurator.task._task import load_task, task_from_dict
+from grammar import catalog_from_dict, load_catalog
+from grammar._toml import toml_text
 from testkit import assert_bad_task_refused
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -97,3 +101,63 @@ def test_bad_input_from_the_shell_has_no_traceback(tmp_path: Path) -> None:
     assert proc.returncode == 2
     assert proc.stderr.strip().count("\n") == 0 and "Traceback" not in proc.stderr
     assert "search: trials: must be >= 1 and <= 100000, got -3" in proc.stderr
+
+
+# ------------------------------------------------------------------ a catalog in code
+
+SHIPPED = ROOT / "catalogs" / "actuator_module.toml"
+
+
+def _reordered(value):
+    """The same tables with every key order reversed (TOML gives no meaning to it)."""
+    if isinstance(value, dict):
+        return {k: _reordered(value[k]) for k in reversed(list(value))}
+    return [_reordered(v) for v in value] if isinstance(value, list) else value
+
+
+def test_the_fingerprint_hashes_the_parsed_catalog(tmp_path: Path) -> None:
+    from configurator.search._fingerprint import catalog_content, run_fingerprint
+
+    tables = tomllib.loads(SHIPPED.read_text())
+    # Written differently: keys reversed, another description and file name, the quarter turns
+    # about z written as degrees (90 degrees is pi/2 to the last digit).
+    other = _reordered(tables)
+    other["catalog"]["description"] = "the same parts, described otherwise"
+    for pose in other["placement_sets"]["four_ways"]:
+        pose["rpy_deg"] = [0.0, 0.0, 90.0 * pose.pop("quarter_turns")[2]]
+    (tmp_path / "other.toml").write_text(toml_text(other))
+    assert catalog_content(tmp_path / "other.toml") == catalog_content(SHIPPED)
+    task_data = tomllib.loads(GOOD)
+    a = task_from_dict(task_data, catalog=load_catalog(SHIPPED))
+    b = task_from_dict({**task_data, "catalog": str(tmp_path / "other.toml")})
+    c = task_from_dict({**task_data, "catalog": other})
+    assert run_fingerprint(a) == run_fingerprint(b) == run_fingerprint(c)
+    # A number that changes the robots changes it.
+    other["modules"][0]["mass"] = other["modules"][0]["mass"] + 0.01
+    assert run_fingerprint(task_from_dict({**task_data, "catalog": other}))["catalog"] != run_fingerprint(a)["catalog"]
+
+
+def test_a_task_carries_a_catalog_built_in_code(tmp_path: Path) -> None:
+    import configurator as cf
+
+    task_data = tomllib.loads(GOOD)
+    del task_data["catalog"]
+    tables = tomllib.loads(SHIPPED.read_text())
+    tables["modules"][0]["joint"]["rated_torque"] = 11.0  # not the shipped catalog
+    catalog = catalog_from_dict(tables, source="notebook catalog")
+    task = task_from_dict({**task_data, "search": {"joints": [2], "trials": 3, "sampler": "random"}}, catalog=catalog)
+    assert task.catalog is catalog and str(task.catalog_path) == "notebook catalog"
+    run = cf.solve(task, out=tmp_path / "run", recording=False)
+    assert len(run.trials()) == 3
+    # The run folder keeps the catalog's tables: read back, the same catalog, and verify agrees.
+    assert catalog_from_dict(tomllib.loads((tmp_path / "run" / "catalog.toml").read_text()),
+                             source="notebook catalog", default_name=catalog.name) == catalog
+    assert main(["verify", str(tmp_path / "run")]) == 0
+
+
+def test_a_catalog_changed_after_it_was_built_is_refused() -> None:
+    import dataclasses
+
+    catalog = dataclasses.replace(load_catalog(SHIPPED), joint_overlap=0.01)
+    with pytest.raises(TaskError, match="catalog: must be a Catalog made by grammar.catalog_from_dict"):
+        task_from_dict(tomllib.loads(GOOD), catalog=catalog)

@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 import itertools
+import tomllib
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from grammar import CATALOG_DIR, CatalogError, Grammar, load_catalog, resolve_catalog_path
+from grammar import CATALOG_DIR, CatalogError, Grammar, catalog_from_dict, catalog_summary, load_catalog, resolve_catalog_path
 from grammar._spatial import is_proper_rotation
 
 CATALOGS = sorted(CATALOG_DIR.glob("*.toml"))
@@ -189,3 +190,34 @@ def test_validation_names_file_entry_key_and_choices(tmp_path: Path, case: str) 
 def test_missing_file_is_a_catalog_error(tmp_path: Path) -> None:
     with pytest.raises(CatalogError, match="no such file"):
         load_catalog(tmp_path / "absent.toml")
+
+
+# ------------------------------------------------------------------ a catalog in code
+
+
+@pytest.mark.parametrize("path", CATALOGS, ids=[p.stem for p in CATALOGS])
+def test_a_catalog_from_its_tables_equals_the_file(path: Path) -> None:
+    tables = tomllib.loads(path.read_text())
+    assert catalog_from_dict(tables, source=path, default_name=path.stem) == load_catalog(path)
+
+
+@pytest.mark.parametrize("case", BAD, ids=list(BAD))
+def test_a_catalog_in_code_is_validated_like_a_file(case: str) -> None:
+    # The same rule and words as for the file, with the label given instead of the file's path.
+    (old, new), where, rule = BAD[case]
+    try:
+        tables = tomllib.loads(MINIMAL.replace(old, new, 1))
+    except tomllib.TOMLDecodeError:
+        pytest.skip("malformed TOML is a file's problem only")
+    with pytest.raises(CatalogError) as info:
+        catalog_from_dict(tables, source="notebook")
+    message = str(info.value)
+    assert message.startswith("notebook: ") and where in message and rule in message, message
+
+
+def test_catalog_summary_lives_in_grammar_and_stays_in_the_api() -> None:
+    import configurator
+
+    assert configurator.catalog_summary is catalog_summary
+    text = catalog_summary(load_catalog(CATALOG_DIR / "actuator_module.toml"), max_joints=2)
+    assert "connections: 26" in text and "2 joints: 416" in text
