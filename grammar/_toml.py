@@ -214,9 +214,10 @@ class Table:
         if len(value) > most:
             raise self.fail(key, f"at most {most} [[{key}]] entries{why}, got {len(value)}")
         out = []
+        where = f"{self.entry}.{key}" if self.entry else key
         for index, item in enumerate(value):
             ident = item.get(id_key)
-            name = f"{key}[{_show(ident, 40, quote=False)}]" if isinstance(ident, str) else f"{key}[{index}]"
+            name = f"{where}[{_show(ident, 40, quote=False)}]" if isinstance(ident, str) else f"{where}[{index}]"
             out.append(Table(item, self.path, name, self.error))
         return out
 

@@ -60,3 +60,26 @@ def assert_bad_task_refused(tmp_path, capsys, good: str, case: tuple) -> None:
     assert err.count("\n") == 1 and err.startswith("configurator: ") and str(path) in err
     assert where in err and rule in err, err
     assert not out.exists()
+
+
+def assert_bad_catalog_refused(tmp_path, capsys, good: str, case: tuple) -> None:
+    """The catalog text ``good`` with one text replaced, ``case = ((old, new), where, rule)``, is
+    refused alike by ``configurator catalog check`` and by ``configurator solve`` of a task that
+    names it: exit 2, one stderr line naming the catalog file, the key (``where``) and what is
+    allowed (``rule``), and no run folder written."""
+    from configurator.cli._cli import main
+
+    (old, new), where, rule = case
+    assert old in good
+    path = tmp_path / "c.toml"
+    path.write_text(good.replace(old, new, 1))
+    task = tmp_path / "t.toml"
+    task.write_text(two_joint_task("t", 2).replace('catalog = "actuator_module"', f'catalog = "{path}"'))
+    out = tmp_path / "run"
+    for argv in (["catalog", "check", str(path)], ["solve", str(task), "--out", str(out), "--quiet"]):
+        assert main(argv) == 2, argv
+        captured = capsys.readouterr()
+        err = captured.err
+        assert err.count("\n") == 1 and err.startswith(f"configurator: {path}: "), err
+        assert where in err and rule in err, err
+        assert not captured.out and not out.exists()
