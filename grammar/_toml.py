@@ -38,6 +38,8 @@ def load_toml(path: Path, error: Callable[[str, str, str, str], Exception] = Cat
         return tomllib.loads(raw.decode("utf-8"))
     except tomllib.TOMLDecodeError as exc:
         raise error(str(path), "", "", f"malformed TOML: {exc}") from None
+    except RecursionError:  # tomllib parses nested arrays and inline tables recursively
+        raise error(str(path), "", "", "malformed TOML: arrays or inline tables nested too deeply") from None
     except UnicodeDecodeError:
         raise error(str(path), "", "", "is not UTF-8 text") from None
 
@@ -235,7 +237,7 @@ def toml_text(data: dict[str, Any]) -> str:
     nested tables inline. For writing a catalog built in code next to a run's results."""
 
     def key(k: str) -> str:
-        return k if k and all(c.isascii() and (c.isalnum() or c in "-_") for c in k) else json.dumps(k)
+        return k if k and all(c.isascii() and (c.isalnum() or c in "-_") for c in k) else value(k)
 
     def value(v: Any) -> str:
         if isinstance(v, bool):
