@@ -5,11 +5,17 @@ from __future__ import annotations
 import numpy as np
 
 from ._catalog import Catalog
+from ._errors import GrammarError
 from ._grammar import Grammar
+from ._limits import MAX_JOINTS
 
 
 def catalog_summary(catalog: Catalog, max_joints: int = 4) -> str:
-    """A few lines per part kind and the number of derivations for 1 .. ``max_joints`` joints."""
+    """A few lines per part kind and the number of derivations for 1 .. ``max_joints`` joints
+    (at most :data:`MAX_JOINTS`, the most a task may ask for)."""
+    if isinstance(max_joints, bool) or not isinstance(max_joints, int) or not 1 <= max_joints <= MAX_JOINTS:
+        raise GrammarError(f"joints to count (catalog check --joints): must be >= 1 and <= {MAX_JOINTS}, "
+                           f"got {max_joints!r}")
     grammar = Grammar(catalog)
     lines = [f"catalog: {catalog.name} ({catalog.path})"]
     if catalog.description:

@@ -143,3 +143,13 @@ def test_a_target_5_m_away_and_huge_axes_are_accepted(tmp_path: Path) -> None:
     catalog.write_text(CATALOG.replace("axis = [0, 1, 0]", "axis = [0, 1e308, 1e308]"))
     (module,) = load_catalog(catalog).modules
     assert module.joint.axis == pytest.approx((0.0, np.sqrt(0.5), np.sqrt(0.5)), abs=1e-15)
+
+
+@pytest.mark.parametrize("joints", ["0", "13", str(2**70)])
+def test_catalog_check_counts_at_most_the_joints_a_task_may_ask_for(capsys, joints: str) -> None:
+    from configurator.cli._cli import main
+
+    assert main(["catalog", "check", str(ROOT / "catalogs" / "general.toml"), "--joints", joints]) == 2
+    captured = capsys.readouterr()
+    assert not captured.out and captured.err.count("\n") == 1
+    assert "catalog check --joints): must be >= 1 and <= 12, got " + joints in captured.err, captured.err

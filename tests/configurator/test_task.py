@@ -82,7 +82,8 @@ def test_bad_task_is_one_line_exit_2_and_writes_nothing(tmp_path: Path, capsys: 
 @pytest.mark.parametrize(
     "flags, rule",
     [(["--trials", "0"], "--trials: must be >= 1 and <= 100000"), (["--trials", "100001"], "--trials: must be >= 1 and <= 100000"),
-     (["--seed", str(2**32)], "--seed: must be >= 0 and <= 4294967295"), (["--joints", "a,b"], "--joints"), (["--workers", "0"], "--workers"),
+     (["--seed", str(2**32)], "--seed: must be >= 0 and <= 4294967295"), (["--joints", "a,b"], "--joints"),
+     (["--joints", str(2**70)], "--joints: must be >= 1 and <= 12"), (["--joints", "2,13"], "--joints: must be >= 1 and <= 12"), (["--workers", "0"], "--workers"),
      (["--sampler", "grid"], "--sampler: must be one of tpe, tpe-plain, nsga2, random")],
 )
 def test_bad_flags(tmp_path: Path, capsys: pytest.CaptureFixture, flags: list[str], rule: str) -> None:

@@ -201,14 +201,14 @@ def test_a_catalog_from_its_tables_equals_the_file(path: Path) -> None:
     assert catalog_from_dict(tables, source=path, default_name=path.stem) == load_catalog(path)
 
 
-@pytest.mark.parametrize("case", BAD, ids=list(BAD))
+IN_CODE = [case for case in BAD if case != "malformed TOML"]  # a file's problem only
+
+
+@pytest.mark.parametrize("case", IN_CODE, ids=IN_CODE)
 def test_a_catalog_in_code_is_validated_like_a_file(case: str) -> None:
     # The same rule and words as for the file, with the label given instead of the file's path.
     (old, new), where, rule = BAD[case]
-    try:
-        tables = tomllib.loads(MINIMAL.replace(old, new, 1))
-    except tomllib.TOMLDecodeError:
-        pytest.skip("malformed TOML is a file's problem only")
+    tables = tomllib.loads(MINIMAL.replace(old, new, 1))
     with pytest.raises(CatalogError) as info:
         catalog_from_dict(tables, source="notebook")
     message = str(info.value)
