@@ -38,9 +38,16 @@ class Reference:
 
 def read_reference(run_dir: Path) -> Reference:
     """The task and catalog copies of a run folder (:class:`ConfiguratorError` when missing)."""
+    import json
+
+    from .._errors import ConfiguratorError
     from ..results._task_copy import read_task_copy
 
-    task, _ = read_task_copy(run_dir)
+    try:
+        task, _ = read_task_copy(run_dir)
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise ConfiguratorError(f"{run_dir}: task.json or run.json does not parse ({exc}); the run folder's "
+                                "task copy is damaged: run configurator solve TASK --out again") from None
     return Reference(task, task.catalog)
 
 
@@ -64,14 +71,17 @@ def front_problems(front: dict[str, Any], ref: Reference) -> list[str]:
     overlap = front.get("joint_overlap", 0.0)
     if not isinstance(overlap, (int, float)) or abs(overlap - ref.catalog.joint_overlap) > TOLERANCE:
         problems.append(f"joint_overlap {overlap!r} m in pareto.json, {ref.catalog.joint_overlap:g} m in catalog.toml")
-    env = front.get("environment") or {}
+    env = front.get("environment")
+    env = env if isinstance(env, dict) else {}
     surface = ref.environment.surface
     written = env.get("surface")
     same = written == surface if isinstance(surface, (str, type(None))) else (
         isinstance(written, (int, float)) and not isinstance(written, bool) and abs(written - surface) <= TOLERANCE)
     if not same:
         problems.append(f"environment surface {written!r} in pareto.json, {surface!r} in task.json")
-    obstacles = {o.get("name"): o for o in env.get("obstacles", []) if isinstance(o, dict)}
+    written_obstacles = env.get("obstacles")
+    obstacles = {str(o.get("name")): o for o in (written_obstacles if isinstance(written_obstacles, list) else [])
+                 if isinstance(o, dict)}
     for o in ref.environment.obstacles:
         w = obstacles.pop(o.name, None)
         if w is None:

@@ -196,7 +196,7 @@ def verify_run(run_dir: str | Path) -> list[DesignCheck]:
     for design in front["designs"]:
         try:
             out.append(verify_design(run_dir, design, ref))
-        except (KeyError, TypeError, ValueError, OSError, RuntimeError) as exc:
+        except (KeyError, IndexError, AttributeError, TypeError, ValueError, OSError, RuntimeError, SyntaxError) as exc:
             out.append(DesignCheck(int(design.get("trial", -1)), 0, (f"cannot be checked: {type(exc).__name__}: {exc}",),
                                    math.nan))
     return out

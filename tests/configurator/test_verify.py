@@ -194,3 +194,19 @@ def test_verify_of_a_run_without_its_task_copy_is_exit_2(copy: Path, capsys: pyt
     assert main(["verify", str(copy)]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "task.json" in err
+
+
+@pytest.mark.parametrize("name, text", [("task.json", "{not json"), ("pareto.json", '{"designs": 3}')])
+def test_verify_of_a_damaged_run_folder_is_one_line_and_exit_2(copy: Path, capsys: pytest.CaptureFixture, name: str,
+                                                                text: str) -> None:
+    (copy / name).write_text(text)
+    assert main(["verify", str(copy)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and name in err, err
+
+
+def test_verify_reports_a_pareto_json_of_the_wrong_shape_without_a_traceback(copy: Path, capsys) -> None:
+    _edit(copy, lambda f: f.update(environment=[1, 2]), whole=True)
+    _edit(copy, lambda d: d.update(design="broken"))
+    code, out = _verify(copy, capsys)
+    assert code == 1 and "the run: environment surface None in pareto.json" in out and "cannot be checked" in out, out
