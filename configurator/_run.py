@@ -145,13 +145,13 @@ class Run:
         pareto.png, the task copy (task.json, catalog.toml, run.json) and, with ``recording``,
         candidates.rrd. The set is published at once; a kill while writing leaves the last one.
         A folder that cannot be written raises :class:`OutputError` (one line)."""
-        from grammar import Grammar, load_catalog
+        from grammar import Grammar
 
         from .results._results import write_outputs
         from .results._swap import output_set
         from .results._task_copy import write_task_copy
 
-        grammar = Grammar(load_catalog(self.task.catalog_path))
+        grammar = Grammar(self.task.catalog)
         study = self.study
         # A failing write (read-only, disk full) is results._swap's OutputError: one line, the study untouched.
         with output_set(self.path) as folder:
@@ -241,11 +241,11 @@ def solve(
     is_set = None if stop is None else stop.is_set if isinstance(stop, threading.Event) else stop
     live = None
     if spawn_viewer:
-        from grammar import Grammar, load_catalog
+        from grammar import Grammar
 
         from .recording._live import live_recording
 
-        live = live_recording(task, Grammar(load_catalog(task.catalog_path)))
+        live = live_recording(task, Grammar(task.catalog))
         if live is not None:
             callbacks.append(lambda study, trial: live(record_of_trial(trial)))
     settings = SearchSettings(storage=storage, workers=workers, sampler=task.sampler)

@@ -84,13 +84,13 @@ def prepare(args: argparse.Namespace) -> tuple["cf.Task", Path, str | None]:
     """Every check that can fail on user input, before anything is written: the task, the
     catalog, the options, and the run folder; returns the task, the run folder and the storage
     URL (its ``${NAME}`` references read from the environment)."""
-    from grammar import Grammar, load_catalog
+    from grammar import Grammar
 
     from ..results._swap import check_run_folder
 
     task = cf.load_task(args.task).with_overrides(trials=args.trials, seed=args.seed, joints=args.joints,
                                                   sampler=args.sampler)
-    Grammar(load_catalog(task.catalog_path))
+    Grammar(task.catalog)
     if args.workers < 1:
         raise cf.TaskError("command line", "", "--workers", f"must be >= 1, got {args.workers}")
     storage = storage_url(args.storage)
