@@ -114,10 +114,10 @@ def stamp(name: str) -> dict:
 
 def check_results(name: str, designs: list[dict]) -> list[list[float]]:
     """(E_x [m], E_tau [N m], overlap violation [m]) of each design, evaluated by the current code."""
-    from grammar import Grammar, load_catalog
+    from grammar import Grammar
 
     task = _task(name)
-    grammar = Grammar(load_catalog(task.catalog_path))
+    grammar = Grammar(task.catalog)
     out = []
     for data in designs:
         r = cf.evaluate_design(grammar, task, cf.Design.from_json(data))

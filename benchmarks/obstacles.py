@@ -25,7 +25,7 @@ sys.path.insert(0, str(ROOT))
 
 import configurator as cf  # noqa: E402
 from configurator import Design, build, load_task  # noqa: E402
-from grammar import Grammar, load_catalog  # noqa: E402
+from grammar import Grammar  # noqa: E402
 from grammar import box_corners as corners  # noqa: E402
 
 TASKS = ("lighting", "shelf")
@@ -39,7 +39,7 @@ def _best(front: dict) -> dict:
 def _side_view(ax, task, design: dict, ghosts=()) -> None:
     """Every box of the design at every target posture, projected on the x-z plane; ``ghosts``:
     obstacles of another task, outlined."""
-    grammar = Grammar(load_catalog(task.catalog_path))
+    grammar = Grammar(task.catalog)
     assembly = build(grammar, Design.from_json(design["design"]))
     chain = assembly.chain()
     names = [f"joint_{i}" for i in range(1, chain.dof + 1)]

@@ -59,7 +59,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 import configurator as cf  # noqa: E402
 from configurator import Design, Task, TrialRecord, build, evaluate_design, hypervolume, load_task, non_dominated  # noqa: E402
-from grammar import Grammar, joint_kind, load_catalog  # noqa: E402
+from grammar import Grammar, joint_kind  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 X_TOL = 1e-2  #: [m] per target: "E_x ~ 0" when every target is within it
@@ -272,7 +272,7 @@ def run_experiment(exp: Experiment, out: Path, reuse: bool, say: Callable[[str],
     """Run (or with ``reuse`` read back) one study per joint count of ``exp`` under ``out``;
     with ``outputs`` each run folder also gets the files of ``configurator solve``."""
     base_task = load_task(exp.task_path)
-    grammar = Grammar(load_catalog(base_task.catalog_path))
+    grammar = Grammar(base_task.catalog)
     rows, wall = {}, {}
     for n in exp.joints:
         task = replace(base_task, name=f"{base_task.name}_n{n}")
@@ -601,7 +601,7 @@ def main(argv: list[str] | None = None) -> int:
     for key, what, data in REFERENCE_DESIGNS:
         if key in keys:
             task = load_task(ROOT / "examples" / f"{key}.toml")
-            grammar = Grammar(load_catalog(task.catalog_path))
+            grammar = Grammar(task.catalog)
             design = Design.from_json(data)
             result = evaluate_design(grammar, task, design)
             print(f"  {key}: {what}")

@@ -105,11 +105,11 @@ def summary(run: "cf.Run") -> None:
 
 
 def task_warnings(task: "cf.Task") -> list[str]:
-    from grammar import Grammar, load_catalog
+    from grammar import Grammar
 
     from ..results._warnings import task_warnings
 
-    return task_warnings(task, Grammar(load_catalog(task.catalog_path)))
+    return task_warnings(task, Grammar(task.catalog))
 
 
 def front_warnings(run: "cf.Run") -> list[str]:

@@ -60,9 +60,7 @@ def check_evaluation(task: Task, trials: list[FrozenTrial], where: str, grammar:
     if not references:
         return
     if grammar is None:
-        from grammar import load_catalog
-
-        grammar = Grammar(load_catalog(task.catalog_path))
+        grammar = Grammar(task.catalog)
     for trial in references:
         moved = _replay(grammar, task, trial)
         if moved is not None:
