@@ -1,0 +1,216 @@
+"""MJCF of a design, built with MuJoCo's model editor (``mujoco.MjSpec``) from the same assembly
+and serial chain the URDF comes from: no string template, no URDF conversion.
+
+Body tree (names as the URDF's links, so a body's frame is the URDF link's frame)::
+
+    world -> base, module_1                       (fixed to the world: the parts of joint 0)
+          -> module_1_shaft (joint_1) -> attachment_1, module_2, module_2_shaft (joint_2) -> ...
+             ... module_N_shaft (joint_N) -> attachment_N, end_effector (site), payload
+
+Each ``module_i_shaft`` body sits in the joint frame ``J_i`` and carries the hinge; the parts
+that turn with joint ``i`` hang from it at ``T_joint_body``. Masses, centres of mass and inertia
+tensors are the catalog's (``explicitinertial``, ``inertiafromgeom`` false; MuJoCo stores them
+diagonalised); the parts' boxes are the geoms (collision and visual). Each joint gets a position
+actuator whose ``forcerange`` is the module's rated torque, gains from :func:`pd_gains`. The
+payload is a point mass at the end effector, the task's targets are sites ``target_<k>``, the
+surface a plane and the obstacles boxes (each a static body of its own, so contacts with them
+can be excluded one by one), the target postures keyframes ``target_<k>``.
+
+Contacts follow the project's collision rule (:mod:`grammar._overlap`): MuJoCo's parent filter
+is off (it would skip pairs the rule checks, e.g. a link and the module two joints on) and the
+pairs the rule never checks (parts joined directly) are ``<exclude>``\\ d. Pairs that meet at a
+joint may interpenetrate by ``catalog.joint_overlap``; MuJoCo has no allowed depth for a contact
+(a negative margin is not allowed), so when ``joint_overlap > 0`` those pairs are excluded too
+(and the parts that may reach into the surface that far): the project's own rule checks them at
+the target postures. Parts fixed to the world never meet the environment in MuJoCo (static
+against static is not computed); the zero-posture check of the search covers them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Sequence
+
+import numpy as np
+
+from grammar import GRAVITY, Assembly, SerialChain
+
+if TYPE_CHECKING:
+    import mujoco
+
+    from ..task._task import Task
+
+#: Simulation step [s] and integrator of the written model: implicit in the actuators' damping,
+#: so the PD gains of :func:`pd_gains` stay stable at this step.
+TIMESTEP = 0.001
+#: PD gains: each joint a critically damped second-order system of this natural frequency [Hz]
+#: on its own diagonal entry of the joint-space inertia matrix at the first target posture.
+PD_FREQUENCY = 5.0
+PD_DAMPING_RATIO = 1.0
+#: [kg m^2] floor of that diagonal entry, for a joint that moves (almost) no inertia.
+MIN_JOINT_INERTIA = 1e-6
+#: Joint armature [kg m^2] and damping [N m s/rad]: the catalog has no such fields yet.
+ARMATURE, DAMPING = 0.0, 0.0
+_RGBA = {"base_mount": (0.3, 0.3, 0.3, 1.0), "module": (0.15, 0.15, 0.2, 1.0), "attachment": (0.75, 0.75, 0.8, 1.0)}
+_ENVIRONMENT_RGBA = (0.55, 0.45, 0.35, 1.0)
+
+
+@dataclass(frozen=True)
+class ContactRule:
+    """The MJCF's contact exclusions: body-name pairs, and why each kind is excluded."""
+
+    joined: tuple[tuple[str, str], ...]  #: parts joined directly (never checked by the rule)
+    at_joint: tuple[tuple[str, str], ...]  #: pairs with the joint_overlap allowance > 0 (incl. "surface")
+
+
+def shaft_name(chain: SerialChain, i: int) -> str:
+    """The body carrying joint ``i`` (0-based): the URDF's ``<module>_shaft`` link."""
+    return f"{chain.joints[i].module}_shaft"
+
+
+def contact_rule(assembly: Assembly, chain: SerialChain, surface: bool) -> ContactRule:
+    """The pairs to exclude from contacts, by the project's pair rule (joined, at a joint)."""
+    from grammar._overlap import _allowances  # the one place the pair rule lives
+
+    names = [b.name for b in chain.bodies if b.name in assembly.graph]
+    allowance = _allowances(assembly, names)
+    joint_of = {b.name: b.joint for b in chain.bodies}
+    joined, at_joint = [], []
+    for a in range(len(names)):
+        for b in range(a + 1, len(names)):
+            pair = (names[a], names[b])
+            if joint_of[pair[0]] == joint_of[pair[1]]:
+                continue  # one rigid group: MuJoCo never collides bodies of one weld
+            if np.isnan(allowance[a, b]):
+                joined.append(pair)
+            elif allowance[a, b] > 0.0:
+                at_joint.append(pair)
+    if surface and "base" in names:
+        k = names.index("base")
+        for j, name in enumerate(names):
+            value = allowance[min(j, k), max(j, k)] if j != k else np.nan
+            if j != k and joint_of[name] != 0 and np.isfinite(value) and value > 0.0:
+                at_joint.append((name, "surface"))
+    return ContactRule(tuple(joined), tuple(at_joint))
+
+
+def _quat(R: np.ndarray) -> list[float]:
+    import mujoco
+
+    q = np.zeros(4)
+    mujoco.mju_mat2Quat(q, np.ascontiguousarray(R, dtype=float).reshape(9))
+    return q.tolist()
+
+
+def _place(body: "mujoco.MjsBody", T: np.ndarray) -> None:
+    body.pos = T[:3, 3].tolist()
+    body.quat = _quat(T[:3, :3])
+
+
+def build_spec(assembly: Assembly, task: "Task", postures: Sequence[Sequence[float]] = (),
+               name: str = "design") -> "mujoco.MjSpec":
+    """The MJCF model of ``assembly`` for ``task`` (its payload, targets, environment), with one
+    keyframe per target posture in ``postures`` [rad] (see the module docstring)."""
+    import mujoco
+
+    chain = assembly.chain().with_payload(task.payload)
+    spec = mujoco.MjSpec()
+    spec.modelname = name
+    spec.compiler.degree = False
+    spec.compiler.savecompiled = False  # to_xml writes every number exactly as given
+    spec.compiler.inertiafromgeom = mujoco.mjtInertiaFromGeom.mjINERTIAFROMGEOM_FALSE
+    spec.option.timestep = TIMESTEP
+    spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    spec.option.gravity = GRAVITY.tolist()
+    spec.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_FILTERPARENT
+
+    frames: list[mujoco.MjsBody] = []
+    parent = spec.worldbody
+    T_parent = chain.T_world_base
+    for i, joint in enumerate(chain.joints):
+        shaft = parent.add_body(name=shaft_name(chain, i))
+        _place(shaft, joint.T_parent_joint if i else T_parent @ joint.T_parent_joint)
+        shaft.add_joint(name=joint.name, type=mujoco.mjtJoint.mjJNT_HINGE, axis=list(map(float, joint.axis)),
+                        range=[float(joint.lower), float(joint.upper)], limited=mujoco.mjtLimited.mjLIMITED_TRUE,
+                        armature=ARMATURE, damping=DAMPING)
+        frames.append(shaft)
+        parent = shaft
+    kinds = {n: assembly.graph.nodes[n]["kind"] for n in assembly.graph}
+    for b in chain.bodies:
+        if b.joint == 0:
+            body = spec.worldbody.add_body(name=b.name)
+            _place(body, chain.T_world_base @ b.T_joint_body)
+        else:
+            body = frames[b.joint - 1].add_body(name=b.name)
+            _place(body, b.T_joint_body)
+        if b.mass > 0.0:
+            body.explicitinertial = True
+            body.mass = float(b.mass)
+            body.ipos = [float(v) for v in b.com]  # set even when zero: the XML writer omits unset ones
+            I = np.asarray(b.inertia, dtype=float)
+            if np.any(I != 0.0):
+                body.fullinertia = [I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2]]
+            else:  # a point mass (the payload): MuJoCo takes zero principal moments
+                body.inertia = [0.0, 0.0, 0.0]
+        for k, (size, T_body_box) in enumerate(b.boxes):
+            geom = body.add_geom(name=f"{b.name}_box{k}", type=mujoco.mjtGeom.mjGEOM_BOX,
+                                 size=(0.5 * np.asarray(size, dtype=float)).tolist(), pos=T_body_box[:3, 3].tolist(),
+                                 quat=_quat(T_body_box[:3, :3]), rgba=list(_RGBA.get(kinds.get(b.name, ""), (0.8,) * 4)))
+            geom.group = 0
+    last = frames[-1] if frames else spec.worldbody
+    ee = last.add_body(name="end_effector")
+    _place(ee, chain.T_joint_ee if frames else chain.T_world_base @ chain.T_joint_ee)
+    ee.add_site(name="end_effector", size=[0.005, 0.005, 0.005], rgba=[0.1, 0.6, 0.1, 1.0])
+    for k, target in enumerate(task.targets):
+        spec.worldbody.add_site(name=f"target_{k}", pos=np.asarray(target.position, dtype=float).tolist(),
+                                size=[0.01, 0.01, 0.01], rgba=[0.9, 0.1, 0.1, 0.6])
+    _environment(spec, task, chain)
+
+    rule = contact_rule(assembly, chain, task.environment.surface_height(chain) is not None)
+    for a, b in rule.joined + rule.at_joint:
+        spec.add_exclude(name=f"{a}-{b}", bodyname1=a, bodyname2=b)
+    for joint in chain.joints:
+        actuator = spec.add_actuator(name=joint.name, target=joint.name, trntype=mujoco.mjtTrn.mjTRN_JOINT)
+        actuator.set_to_position(kp=1.0, kv=0.0)  # gains set below, from the compiled model
+        actuator.forcerange = [-float(joint.effort), float(joint.effort)]
+        actuator.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
+        # The controller adds its feedforward to the set point (simulate): keep ctrl unclamped.
+        actuator.ctrllimited = mujoco.mjtLimited.mjLIMITED_FALSE
+    for k, q in enumerate(postures):
+        spec.add_key(name=f"target_{k}", qpos=[float(v) for v in q], ctrl=[float(v) for v in q])
+    if chain.joints:
+        kp, kv = pd_gains(spec.compile(), postures[0] if len(postures) else np.zeros(chain.dof))
+        for actuator, p, v in zip(spec.actuators, kp, kv):
+            actuator.set_to_position(kp=float(p), kv=float(v))
+    return spec
+
+
+def _environment(spec: "mujoco.MjSpec", task: "Task", chain: SerialChain) -> None:
+    import mujoco
+
+    height = task.environment.surface_height(chain)
+    if height is not None:
+        body = spec.worldbody.add_body(name="surface", pos=[0.0, 0.0, float(height)])
+        body.add_geom(name="surface", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0.0, 0.0, 0.05],
+                      rgba=list(_ENVIRONMENT_RGBA[:3]) + [0.4])
+    for obstacle in task.environment.obstacles:
+        body = spec.worldbody.add_body(name=f"obstacle_{obstacle.name}")
+        _place(body, obstacle.T_world_box)
+        body.add_geom(name=f"obstacle_{obstacle.name}", type=mujoco.mjtGeom.mjGEOM_BOX,
+                      size=(0.5 * np.asarray(obstacle.size, dtype=float)).tolist(), rgba=list(_ENVIRONMENT_RGBA))
+
+
+def pd_gains(model: "mujoco.MjModel", q: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
+    """(kp [N m/rad], kv [N m s/rad]) per joint: ``kp = M_ii w^2``, ``kv = 2 zeta M_ii w`` with
+    ``w = 2 pi PD_FREQUENCY``, ``zeta = PD_DAMPING_RATIO`` and ``M_ii`` the diagonal of the
+    joint-space inertia at posture ``q`` [rad] (at least :data:`MIN_JOINT_INERTIA`)."""
+    import mujoco
+
+    data = mujoco.MjData(model)
+    data.qpos[:] = np.asarray(q, dtype=float)
+    mujoco.mj_forward(model, data)
+    M = np.zeros((model.nv, model.nv))
+    mujoco.mj_fullM(model, data, M)
+    inertia = np.maximum(np.diag(M), MIN_JOINT_INERTIA)
+    w = 2.0 * np.pi * PD_FREQUENCY
+    return inertia * w * w, 2.0 * PD_DAMPING_RATIO * inertia * w
