@@ -48,6 +48,26 @@ def _view(args: argparse.Namespace) -> int:
     return cf.view(args.run_dir, web=args.web, port=args.port)
 
 
+def _export(args: argparse.Namespace) -> int:
+    from ..export._export import export_command
+
+    return export_command(args)
+
+
+def _simulate(args: argparse.Namespace) -> int:
+    from ..simulate._simulate import simulate_command
+
+    return simulate_command(args)
+
+
+def _designs_arguments(parser: argparse.ArgumentParser) -> None:
+    """RUN_DIR and which designs: ``--trial N`` or ``--front`` (the default)."""
+    parser.add_argument("run_dir", help="a run folder written by configurator solve")
+    which = parser.add_mutually_exclusive_group()
+    which.add_argument("--trial", type=int, help="one trial (on the front, or any evaluated trial of the study)")
+    which.add_argument("--front", action="store_true", help="every design of pareto.json (the default)")
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="configurator",
@@ -95,6 +115,15 @@ def _parser() -> argparse.ArgumentParser:
     verify = sub.add_parser("verify", help="re-derive a run's front from its URDFs (pinocchio, coal); exit 1 on a disagreement")
     verify.add_argument("run_dir", help="a run folder holding pareto.json and designs/")
     verify.set_defaults(run=_verify)
+
+    export = sub.add_parser("export", help="write a run's designs as MJCF (designs/trial-<n>.xml) or URDF")
+    _designs_arguments(export)
+    export.add_argument("--format", choices=("mjcf", "urdf"), default="mjcf", help="file format (default mjcf)")
+    export.set_defaults(run=_export)
+
+    simulate = sub.add_parser("simulate", help="run each design's task in MuJoCo under its rated torques; exit 1 if one fails")
+    _designs_arguments(simulate)
+    simulate.set_defaults(run=_simulate)
     return parser
 
 

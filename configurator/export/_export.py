@@ -1,0 +1,160 @@
+"""``configurator export``: a run's designs as MJCF (``designs/trial-<n>.xml``) or URDF, and the
+selection of designs from a run folder that ``export`` and ``simulate`` share.
+
+Designs on the front come from ``pareto.json`` (no study needed); any other trial from the
+study. Files go into the run's ``designs/`` folder (the current output set), each written to a
+temporary name and renamed into place.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from .._errors import ConfiguratorError
+from .._files import DESIGNS_DIR, PARETO_NAME
+
+if TYPE_CHECKING:
+    from grammar import Grammar
+
+    from ..evaluation._design import Design
+    from ..task._task import Task
+
+FORMATS = ("mjcf", "urdf")
+
+
+@dataclass(frozen=True)
+class Selected:
+    """One design to export or simulate: its trial, the design, and per target the posture q
+    [rad] and the end-effector point [m] the evaluation reached."""
+
+    trial: int
+    design: "Design"
+    postures: tuple[tuple[float, ...], ...]
+    reached: tuple[tuple[float, ...], ...]
+
+
+def _read_front(run_dir: Path) -> dict[str, Any]:
+    path = run_dir / PARETO_NAME
+    try:
+        front = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise ConfiguratorError(f"{path}: no such file (a run folder written by `configurator solve` is needed)") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise ConfiguratorError(f"{path}: not a pareto.json ({exc})") from None
+    if not isinstance(front, dict) or not isinstance(front.get("designs"), list):
+        raise ConfiguratorError(f"{path}: designs: must be a list of designs")
+    return front
+
+
+def _from_front(run_dir: Path, entry: dict[str, Any]) -> Selected:
+    from ..evaluation._design import Design
+
+    where = f"{run_dir / PARETO_NAME}: trial {entry.get('trial')}"
+    try:
+        urdf = run_dir / entry["urdf"]
+        if not urdf.is_file():
+            raise ConfiguratorError(f"{urdf}: no such file; the run folder's {DESIGNS_DIR}/ must hold the URDF of every "
+                                    "front design (write the outputs again: configurator report RUN_DIR)")
+        design = Design.from_json(entry["design"])
+        names = [f"joint_{i}" for i in range(1, design.joints + 1)]
+        postures = tuple(tuple(float(t["q"][n]) for n in names) for t in entry["targets"])
+        reached = tuple(tuple(float(v) for v in t["reached"]) for t in entry["targets"])
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ConfiguratorError(f"{where}: design, targets (q, reached) and urdf must be given ({exc!r})") from None
+    return Selected(int(entry["trial"]), design, postures, reached)
+
+
+def select(run_dir: str | Path, trial: int | None = None) -> tuple["Task", "Grammar", list[Selected]]:
+    """The run's task, grammar and designs: trial ``trial``, or every design of the front."""
+    from grammar import Grammar, load_catalog
+
+    from ..results._task_copy import read_task_copy
+
+    run_dir = Path(run_dir)
+    task, storage = read_task_copy(run_dir)
+    front = _read_front(run_dir)
+    grammar = Grammar(load_catalog(task.catalog_path))
+    entries = {int(e.get("trial", -1)): e for e in front["designs"] if isinstance(e, dict)}
+    if trial is None:
+        return task, grammar, [_from_front(run_dir, e) for e in entries.values()]
+    if trial in entries:
+        return task, grammar, [_from_front(run_dir, entries[trial])]
+    from .._run import open_run
+
+    for record in open_run(run_dir, task, storage).trials():
+        if record.number == trial and record.design is not None and record.result is not None and record.result.targets:
+            return task, grammar, [Selected(trial, record.design, tuple(t.q for t in record.result.targets),
+                                            tuple(t.reached for t in record.result.targets))]
+    known = ", ".join(str(t) for t in sorted(entries)) or "none"
+    raise ConfiguratorError(f"{run_dir}: --trial {trial}: no evaluated design with that trial number "
+                            f"(front trials: {known})")
+
+
+def mjcf_text(grammar: "Grammar", task: "Task", selected: Selected) -> str:
+    """The MJCF document of one selected design."""
+    from ..evaluation._candidate import build
+    from ._mjcf import build_spec
+
+    spec = build_spec(build(grammar, selected.design), task, selected.postures, name=f"{task.name}_trial_{selected.trial}")
+    return spec.to_xml()
+
+
+def export(run_dir: str | Path, fmt: str = "mjcf", trial: int | None = None) -> list[Path]:
+    """Write ``designs/trial-<n>.xml`` (``mjcf``) or ``.urdf`` (``urdf``) for trial ``trial`` or
+    every front design; returns the paths written."""
+    from grammar import urdf_string
+
+    from ..evaluation._candidate import build
+    from ..results._results import write_atomic
+
+    if fmt not in FORMATS:
+        raise ConfiguratorError(f"--format must be one of {', '.join(FORMATS)}, got {fmt!r}")
+    run_dir = Path(run_dir)
+    task, grammar, designs = select(run_dir, trial)
+    texts = {}
+    for s in designs:  # every document made before any is written: a failure writes nothing
+        if fmt == "mjcf":
+            texts[f"trial-{s.trial}.xml"] = mjcf_text(grammar, task, s)
+        else:
+            texts[f"trial-{s.trial}.urdf"] = urdf_string(build(grammar, s.design), task.payload)
+    paths = []
+    for name, text in texts.items():
+        write_atomic(run_dir / DESIGNS_DIR / name, text)
+        paths.append(run_dir / DESIGNS_DIR / name)
+    return paths
+
+
+def write_front_mjcf(run_dir: Path, task: "Task", grammar: "Grammar", front: dict[str, Any]) -> None:
+    """Add ``designs/trial-<n>.xml`` to every design of ``front`` (a pareto.json being written)
+    and its path as ``mjcf``; a design MuJoCo cannot compile gets ``mjcf: null`` and the reason
+    as ``mjcf_error``, the others are still written."""
+    from ..evaluation._design import Design
+    from ..results._results import write_atomic
+
+    for entry in front["designs"]:
+        design = Design.from_json(entry["design"])
+        names = [f"joint_{i}" for i in range(1, design.joints + 1)]
+        selected = Selected(entry["trial"], design, tuple(tuple(t["q"][n] for n in names) for t in entry["targets"]),
+                            tuple(tuple(t["reached"]) for t in entry["targets"]))
+        rel = f"{DESIGNS_DIR}/trial-{entry['trial']}.xml"
+        try:
+            text = mjcf_text(grammar, task, selected)
+        except ValueError as exc:  # MuJoCo's compiler refuses the model (e.g. an inertia it rejects)
+            entry["mjcf"], entry["mjcf_error"] = None, str(exc).splitlines()[0]
+            continue
+        write_atomic(run_dir / rel, text)
+        entry["mjcf"] = rel
+
+
+def export_command(args: argparse.Namespace) -> int:
+    """``configurator export RUN_DIR [--trial N | --front] --format mjcf|urdf``."""
+    paths = export(args.run_dir, args.format, args.trial)
+    for path in paths:
+        print(path)
+    print(f"export {args.run_dir}: {len(paths)} {args.format.upper()} file{'s' * (len(paths) != 1)}", file=sys.stderr)
+    return 0

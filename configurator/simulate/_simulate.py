@@ -1,0 +1,228 @@
+"""``configurator simulate``: MuJoCo runs each design's task on its MJCF model.
+
+The robot starts still at the first target posture and holds it, then moves to each further
+target posture in turn along a quintic in joint space (zero velocity and acceleration at both
+ends, :data:`MOVE_TIME`) and holds it for :data:`HOLD_TIME`, under gravity with the payload.
+The motion between targets is a stand-in until the task carries one (issue "Robots that move
+between targets").
+
+Controller: PD with gravity feedforward through the position actuators of the MJCF,
+``tau = kp (q_ref - q) + kv (qd_ref - qd) + b(q, qd)`` where ``b`` is MuJoCo's bias force
+(gravity, and Coriolis terms that vanish at rest) at the measured state, and the gains are
+those of :func:`configurator.export._mjcf.pd_gains` (each joint critically damped at 5 Hz on its
+diagonal inertia at the first posture). The feedforward rides on the set point
+(``ctrl = q_ref + (kv qd_ref + b) / kp``), so the actuator's ``forcerange`` (the rated torque)
+limits the whole torque.
+
+Per target, over the last :data:`WINDOW` of its hold: the largest end-effector distance from the
+point the evaluation reached (the criterion: at most :data:`MAX_ERROR`), the distance to the
+target itself (for information), the peak actuator force against its range (saturated = at the
+range), and the contacts deeper than :data:`CONTACT_TOLERANCE` (every contact the MJCF keeps is a
+pair the collision rule forbids). A design fails on an error above 1 mm, a saturated actuator or
+a contact during a hold, or a simulation that goes unstable; contacts during the moves are
+reported apart (the joint-space path is not planned against collisions).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Sequence
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from grammar import Grammar
+
+    from ..export._export import Selected
+    from ..task._task import Task
+
+MOVE_TIME = 1.0  #: [s] from one target posture to the next
+HOLD_TIME = 1.0  #: [s] at each target posture
+WINDOW = 0.5  #: [s] the end of each hold that is judged
+MAX_ERROR = 1e-3  #: [m] largest end-effector error in the window that passes
+CONTACT_TOLERANCE = 1e-6  #: [m] penetration that still counts as touching (the collision rule's)
+SATURATION = 1e-9  #: relative: |force| >= (1 - SATURATION) * range counts as saturated
+SIMULATION_NAME = "simulation.json"
+
+
+@dataclass(frozen=True)
+class TargetHold:
+    """One target's hold: errors [m], peak |force| and range [N m] per joint, contacts
+    (body, body, depth [m]) in the hold and in the move before it."""
+
+    error: float
+    error_end: float
+    target_error: float
+    peak_force: tuple[float, ...]
+    force_range: tuple[float, ...]
+    saturated: bool
+    contacts: tuple[tuple[str, str, float], ...] = ()
+    move_contacts: tuple[tuple[str, str, float], ...] = ()
+
+
+@dataclass(frozen=True)
+class DesignSimulation:
+    """One design's simulation: ``ok`` when every hold passed, else ``reason``."""
+
+    trial: int
+    ok: bool
+    reason: str
+    kp: tuple[float, ...] = ()
+    kv: tuple[float, ...] = ()
+    targets: tuple[TargetHold, ...] = ()
+    seconds: float = 0.0  #: wall-clock time of the simulation [s]
+    steps: int = 0
+
+    def to_json(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+def quintic(q0: np.ndarray, q1: np.ndarray, s: float) -> tuple[np.ndarray, np.ndarray]:
+    """(q, dq/ds) of the quintic from ``q0`` to ``q1`` at phase ``s`` in [0, 1]."""
+    s = min(max(s, 0.0), 1.0)
+    h = 10 * s**3 - 15 * s**4 + 6 * s**5
+    dh = 30 * s**2 - 60 * s**3 + 30 * s**4
+    return q0 + (q1 - q0) * h, (q1 - q0) * dh
+
+
+@dataclass
+class _Contacts:
+    pairs: dict[tuple[str, str], float] = field(default_factory=dict)
+
+    def add(self, model: Any, data: Any) -> None:
+        import mujoco
+
+        if not data.ncon or data.contact.dist[: data.ncon].min() >= -CONTACT_TOLERANCE:
+            return  # every step asks: answer from the arrays, build contact objects only when deep
+        for c in data.contact[: data.ncon]:
+            if c.dist < -CONTACT_TOLERANCE:
+                a, b = (mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, model.geom_bodyid[g]) for g in c.geom)
+                key = (a, b) if a <= b else (b, a)
+                self.pairs[key] = max(self.pairs.get(key, 0.0), float(-c.dist))
+
+    def listed(self) -> tuple[tuple[str, str, float], ...]:
+        return tuple((a, b, d) for (a, b), d in sorted(self.pairs.items()))
+
+
+def simulate_model(model: Any, postures: Sequence[Sequence[float]], reached: Sequence[Sequence[float]],
+                   targets: Sequence[Sequence[float]], trial: int = -1) -> DesignSimulation:
+    """Simulate a compiled MJCF ``model`` through ``postures`` [rad] (see the module docstring);
+    ``reached`` [m] the planned end-effector points, ``targets`` [m] the task's."""
+    import mujoco
+
+    start = time.perf_counter()
+    model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_AUTORESET  # instability shows, not a silent reset
+    data = mujoco.MjData(model)
+    kp = model.actuator_gainprm[:, 0].copy()
+    kv = -model.actuator_biasprm[:, 2].copy()
+    force_range = np.abs(model.actuator_forcerange).max(axis=1)
+    ee = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, "end_effector")
+    dt = model.opt.timestep
+    Q = [np.asarray(q, dtype=float) for q in postures]
+    data.qpos[:] = Q[0]
+    mujoco.mj_forward(model, data)
+    holds: list[TargetHold] = []
+    steps = 0
+    gains = dict(kp=tuple(map(float, kp)), kv=tuple(map(float, kv)))
+    zero = np.zeros(model.nv)
+    for k, q_goal in enumerate(Q):
+        q_from = Q[k - 1] if k else Q[0]
+        move_steps = int(round(MOVE_TIME / dt)) if k else 0
+        hold_steps = int(round(HOLD_TIME / dt))
+        judged = int(round(WINDOW / dt))
+        move_contacts, contacts = _Contacts(), _Contacts()
+        peak = np.zeros(model.nu)
+        errors = []
+        for n in range(move_steps + hold_steps):
+            mujoco.mj_step1(model, data)
+            if not np.all(np.isfinite(data.qpos)) or data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number:
+                return DesignSimulation(trial, False, f"unstable at t = {data.time:.3f} s (target {k}): the "
+                                        "accelerations are not finite", **gains, targets=tuple(holds),
+                                        seconds=time.perf_counter() - start, steps=steps)
+            holding = n >= move_steps
+            if holding:
+                q_ref, qd_ref = q_goal, zero
+            else:
+                q_ref, dq_ds = quintic(q_from, q_goal, n * dt / MOVE_TIME)
+                qd_ref = dq_ds / MOVE_TIME
+            data.ctrl[:] = q_ref + (kv * qd_ref + data.qfrc_bias) / kp
+            (contacts if holding else move_contacts).add(model, data)
+            if holding and n >= move_steps + hold_steps - judged:
+                errors.append(float(np.linalg.norm(data.site_xpos[ee] - np.asarray(reached[k]))))
+            mujoco.mj_step2(model, data)
+            steps += 1
+            if holding:
+                np.maximum(peak, np.abs(data.actuator_force), out=peak)
+        end = data.site_xpos[ee]
+        holds.append(TargetHold(max(errors), errors[-1], float(np.linalg.norm(end - np.asarray(targets[k]))),
+                                tuple(map(float, peak)), tuple(map(float, force_range)),
+                                bool(np.any(peak >= (1.0 - SATURATION) * force_range)), contacts.listed(),
+                                move_contacts.listed()))
+    reasons = []
+    for k, h in enumerate(holds):
+        if h.error > MAX_ERROR:
+            reasons.append(f"target {k}: end effector {1000 * h.error:.3f} mm from its planned point in the last "
+                           f"{WINDOW:g} s of the hold (at most {1000 * MAX_ERROR:g} mm)")
+        if h.saturated:
+            reasons.append(f"target {k}: an actuator reaches its rated torque during the hold")
+        if h.contacts:
+            reasons.append(f"target {k}: forbidden contact during the hold ({', '.join(f'{a}-{b}' for a, b, _ in h.contacts)})")
+    return DesignSimulation(trial, not reasons, "; ".join(reasons), **gains, targets=tuple(holds),
+                            seconds=time.perf_counter() - start, steps=steps)
+
+
+def simulate_selected(grammar: "Grammar", task: "Task", selected: "Selected") -> DesignSimulation:
+    """Build the design's MJCF and simulate it; a model MuJoCo refuses is a failed design."""
+    from ..evaluation._candidate import build
+    from ..export._mjcf import build_spec
+
+    try:
+        spec = build_spec(build(grammar, selected.design), task, selected.postures)
+        model = spec.compile()
+    except ValueError as exc:
+        return DesignSimulation(selected.trial, False, f"MuJoCo refuses the model: {str(exc).splitlines()[0]}")
+    return simulate_model(model, selected.postures, selected.reached, [t.position for t in task.targets],
+                          selected.trial)
+
+
+def simulate_run(run_dir: str | Path, trial: int | None = None) -> list[DesignSimulation]:
+    """Simulate trial ``trial`` or every front design of a run and write ``simulation.json``."""
+    from ..export._export import select
+    from ..results._results import write_atomic
+
+    run_dir = Path(run_dir)
+    task, grammar, designs = select(run_dir, trial)
+    results = [simulate_selected(grammar, task, s) for s in designs]
+    document = {
+        "task": task.name,
+        "settings": {"move_time_s": MOVE_TIME, "hold_time_s": HOLD_TIME, "window_s": WINDOW, "max_error_m": MAX_ERROR,
+                     "contact_tolerance_m": CONTACT_TOLERANCE,
+                     "controller": "PD + MuJoCo bias force feedforward, kp = M_ii (2 pi 5 Hz)^2, kv = 2 M_ii (2 pi 5 Hz)"},
+        "designs": [r.to_json() for r in results],
+    }
+    write_atomic(run_dir / SIMULATION_NAME, json.dumps(document, indent=1, allow_nan=False,
+                                                       default=_finite) + "\n")
+    return results
+
+
+def _finite(value: Any) -> Any:
+    return None if isinstance(value, float) and not math.isfinite(value) else value
+
+
+def simulate_command(args: argparse.Namespace) -> int:
+    """``configurator simulate RUN_DIR [--trial N | --front]``: a line per failed design, a
+    summary; exit status 1 when one fails."""
+    results = simulate_run(args.run_dir, args.trial)
+    bad = [r for r in results if not r.ok]
+    for r in bad:
+        print(f"trial {r.trial}: {r.reason}")
+    holds = sum(len(r.targets) for r in results)
+    verdict = "every design holds every target" if not bad else f"{len(bad)} fail"
+    print(f"simulate {args.run_dir}: {len(results)} designs, {holds} holds (MuJoCo): {verdict}; "
+          f"{Path(args.run_dir) / SIMULATION_NAME}")
+    return 1 if bad else 0
