@@ -137,7 +137,9 @@ class Run:
         grammar = Grammar(load_catalog(self.task.catalog_path))
         study = self.study
         with output_set(self.path) as folder:
-            write_outputs(folder, self.task, grammar, study)
+            front = write_outputs(folder, self.task, grammar, study)
+            from .export._export import write_front_mjcf  # every front design's MJCF too (ms each)
+            write_front_mjcf(folder, self.task, grammar, front)
             write_task_copy(folder, self.task, self.storage)
             if recording:
                 from .recording._recording import record_run

@@ -26,7 +26,8 @@ TOLERANCE = 1e-9
 
 @dataclass
 class CrossCheck:
-    """What disagreed (``problems``) and the largest relative deviation per quantity."""
+    """What disagreed (``problems``: the first disagreement of each quantity) and the largest
+    relative deviation per quantity."""
 
     problems: list[str] = field(default_factory=list)
     deviation: dict[str, float] = field(default_factory=dict)
@@ -36,7 +37,7 @@ class CrossCheck:
         scale = np.maximum(1.0, np.maximum(np.abs(a), np.abs(b)))
         dev = float(np.max(np.abs(a - b) / scale, initial=0.0))
         self.deviation[what] = max(self.deviation.get(what, 0.0), dev)
-        if not dev <= TOLERANCE:
+        if not dev <= TOLERANCE and not any(p.startswith(what) for p in self.problems):  # the first per quantity
             self.problems.append(f"{what}{' at ' + where if where else ''}: MuJoCo {np.round(a, 9).tolist()}, "
                                  f"pinocchio {np.round(b, 9).tolist()}")
 
@@ -152,3 +153,14 @@ def _compare_groups(out: CrossCheck, model: Any, data: Any, pmodel: Any, pdata: 
         if world.mass > 0.0:
             out.compare("group centre of mass [m]", com, world.lever, f"{label}, {where}")
             out.compare("group inertia [kg m^2]", inertia, world.inertia, f"{label}, {where}")
+
+
+def mjcf_problems(run_dir: Path, design: dict[str, Any]) -> list[str]:
+    """``configurator verify``'s MJCF check of one pareto.json design: its
+    ``designs/trial-<n>.xml`` (when written) against its URDF, as problem lines."""
+    from .._files import DESIGNS_DIR
+
+    path = Path(run_dir) / DESIGNS_DIR / f"trial-{design['trial']}.xml"
+    if not path.is_file():
+        return []
+    return [f"MJCF {p}" for p in cross_check(path, Path(run_dir) / design["urdf"]).problems]

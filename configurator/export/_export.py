@@ -129,26 +129,22 @@ def export(run_dir: str | Path, fmt: str = "mjcf", trial: int | None = None) -> 
     return paths
 
 
-def write_front_mjcf(run_dir: Path, task: "Task", grammar: "Grammar", front: dict[str, Any]) -> None:
-    """Add ``designs/trial-<n>.xml`` to every design of ``front`` (a pareto.json being written)
-    and its path as ``mjcf``; a design MuJoCo cannot compile gets ``mjcf: null`` and the reason
-    as ``mjcf_error``, the others are still written."""
-    from ..evaluation._design import Design
+def write_front_mjcf(run_dir: Path, task: "Task", grammar: "Grammar", front: dict[str, Any]) -> dict[int, str]:
+    """Write ``designs/trial-<n>.xml`` for every design of ``front`` (the pareto.json content of
+    an output set being written into ``run_dir``). A design MuJoCo cannot compile gets no file;
+    returns those trials with MuJoCo's reason (the others are still written)."""
     from ..results._results import write_atomic
 
+    failed = {}
     for entry in front["designs"]:
-        design = Design.from_json(entry["design"])
-        names = [f"joint_{i}" for i in range(1, design.joints + 1)]
-        selected = Selected(entry["trial"], design, tuple(tuple(t["q"][n] for n in names) for t in entry["targets"]),
-                            tuple(tuple(t["reached"]) for t in entry["targets"]))
-        rel = f"{DESIGNS_DIR}/trial-{entry['trial']}.xml"
+        selected = _from_front(run_dir, entry)
         try:
             text = mjcf_text(grammar, task, selected)
         except ValueError as exc:  # MuJoCo's compiler refuses the model (e.g. an inertia it rejects)
-            entry["mjcf"], entry["mjcf_error"] = None, str(exc).splitlines()[0]
+            failed[selected.trial] = str(exc).splitlines()[0]
             continue
-        write_atomic(run_dir / rel, text)
-        entry["mjcf"] = rel
+        write_atomic(run_dir / DESIGNS_DIR / f"trial-{selected.trial}.xml", text)
+    return failed
 
 
 def export_command(args: argparse.Namespace) -> int:

@@ -147,6 +147,7 @@ def verify_design(run_dir: Path, design: dict[str, Any], joint_overlap: float, e
     expected = math.inf if reported_clearance is None else float(reported_clearance)
     if not (math.isinf(expected) and math.isinf(clearance)) and not abs(expected - clearance) <= TOLERANCE:
         problems.append(f"clearance {expected:.6g} m reported, {clearance:.6g} m from the URDF")
+    problems += __import__("configurator.export._check", fromlist=["_"]).mjcf_problems(run_dir, design)  # MuJoCo vs pinocchio
     return DesignCheck(int(design["trial"]), len(design["targets"]), tuple(problems), clearance)
 
 
