@@ -51,13 +51,13 @@ def _read_front(run_dir: Path) -> dict[str, Any]:
     return front
 
 
-def _from_front(run_dir: Path, entry: dict[str, Any]) -> Selected:
+def _from_front(run_dir: Path, entry: dict[str, Any], need_urdf: bool = True) -> Selected:
     from ..evaluation._design import Design
 
     where = f"{run_dir / PARETO_NAME}: trial {entry.get('trial')}"
     try:
         urdf = run_dir / entry["urdf"]
-        if not urdf.is_file():
+        if need_urdf and not urdf.is_file():
             raise ConfiguratorError(f"{urdf}: no such file; the run folder's {DESIGNS_DIR}/ must hold the URDF of every "
                                     "front design (write the outputs again: configurator report RUN_DIR)")
         design = Design.from_json(entry["design"])
@@ -69,8 +69,10 @@ def _from_front(run_dir: Path, entry: dict[str, Any]) -> Selected:
     return Selected(int(entry["trial"]), design, postures, reached)
 
 
-def select(run_dir: str | Path, trial: int | None = None) -> tuple["Task", "Grammar", list[Selected]]:
-    """The run's task, grammar and designs: trial ``trial``, or every design of the front."""
+def select(run_dir: str | Path, trial: int | None = None,
+           need_urdf: bool = True) -> tuple["Task", "Grammar", list[Selected]]:
+    """The run's task, grammar and designs: trial ``trial``, or every design of the front (whose
+    URDFs must be in ``designs/`` unless not ``need_urdf``)."""
     from grammar import Grammar, load_catalog
 
     from ..results._task_copy import read_task_copy
@@ -81,9 +83,9 @@ def select(run_dir: str | Path, trial: int | None = None) -> tuple["Task", "Gram
     grammar = Grammar(load_catalog(task.catalog_path))
     entries = {int(e.get("trial", -1)): e for e in front["designs"] if isinstance(e, dict)}
     if trial is None:
-        return task, grammar, [_from_front(run_dir, e) for e in entries.values()]
+        return task, grammar, [_from_front(run_dir, e, need_urdf) for e in entries.values()]
     if trial in entries:
-        return task, grammar, [_from_front(run_dir, entries[trial])]
+        return task, grammar, [_from_front(run_dir, entries[trial], need_urdf)]
     from .._run import open_run
 
     for record in open_run(run_dir, task, storage).trials():
@@ -115,7 +117,7 @@ def export(run_dir: str | Path, fmt: str = "mjcf", trial: int | None = None) -> 
     if fmt not in FORMATS:
         raise ConfiguratorError(f"--format must be one of {', '.join(FORMATS)}, got {fmt!r}")
     run_dir = Path(run_dir)
-    task, grammar, designs = select(run_dir, trial)
+    task, grammar, designs = select(run_dir, trial, need_urdf=fmt != "urdf")
     texts = {}
     for s in designs:  # every document made before any is written: a failure writes nothing
         if fmt == "mjcf":
@@ -137,7 +139,7 @@ def write_front_mjcf(run_dir: Path, task: "Task", grammar: "Grammar", front: dic
 
     failed = {}
     for entry in front["designs"]:
-        selected = _from_front(run_dir, entry)
+        selected = _from_front(run_dir, entry, need_urdf=False)
         try:
             text = mjcf_text(grammar, task, selected)
         except ValueError as exc:  # MuJoCo's compiler refuses the model (e.g. an inertia it rejects)

@@ -52,8 +52,9 @@ SIMULATION_NAME = "simulation.json"
 
 @dataclass(frozen=True)
 class TargetHold:
-    """One target's hold: errors [m], peak |force| and range [N m] per joint, contacts
-    (body, body, depth [m]) in the hold and in the move before it."""
+    """One target's hold: errors [m] (the largest in the window, the last), peak |force| and
+    range [N m] per joint, the posture [rad] and actuator forces [N m] at the end of the hold,
+    contacts (body, body, depth [m]) in the hold and in the move before it."""
 
     error: float
     error_end: float
@@ -61,6 +62,8 @@ class TargetHold:
     peak_force: tuple[float, ...]
     force_range: tuple[float, ...]
     saturated: bool
+    q_end: tuple[float, ...]
+    force_end: tuple[float, ...]
     contacts: tuple[tuple[str, str, float], ...] = ()
     move_contacts: tuple[tuple[str, str, float], ...] = ()
 
@@ -158,10 +161,16 @@ def simulate_model(model: Any, postures: Sequence[Sequence[float]], reached: Seq
             steps += 1
             if holding:
                 np.maximum(peak, np.abs(data.actuator_force), out=peak)
+        # The state at the end of the hold, with the controller's forces at that state.
+        mujoco.mj_forward(model, data)
+        data.ctrl[:] = q_goal + data.qfrc_bias / kp
+        mujoco.mj_forward(model, data)
         end = data.site_xpos[ee]
+        errors.append(float(np.linalg.norm(end - np.asarray(reached[k]))))
         holds.append(TargetHold(max(errors), errors[-1], float(np.linalg.norm(end - np.asarray(targets[k]))),
                                 tuple(map(float, peak)), tuple(map(float, force_range)),
-                                bool(np.any(peak >= (1.0 - SATURATION) * force_range)), contacts.listed(),
+                                bool(np.any(peak >= (1.0 - SATURATION) * force_range)),
+                                tuple(map(float, data.qpos)), tuple(map(float, data.actuator_force)), contacts.listed(),
                                 move_contacts.listed()))
     reasons = []
     for k, h in enumerate(holds):
