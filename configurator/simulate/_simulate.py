@@ -93,6 +93,10 @@ def quintic(q0: np.ndarray, q1: np.ndarray, s: float) -> tuple[np.ndarray, np.nd
     return q0 + (q1 - q0) * h, (q1 - q0) * dh
 
 
+#: MuJoCo's warnings that mean the simulation went unstable, and what they are about.
+_UNSTABLE: dict[Any, str] = {}
+
+
 @dataclass
 class _Contacts:
     pairs: dict[tuple[str, str], float] = field(default_factory=dict)
@@ -119,8 +123,22 @@ def simulate_model(model: Any, postures: Sequence[Sequence[float]], reached: Seq
     import mujoco
 
     start = time.perf_counter()
+    _UNSTABLE.update({mujoco.mjtWarning.mjWARN_BADQPOS: "positions", mujoco.mjtWarning.mjWARN_BADQVEL: "velocities",
+                      mujoco.mjtWarning.mjWARN_BADQACC: "accelerations", mujoco.mjtWarning.mjWARN_BADCTRL: "controls"})
     model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_AUTORESET  # instability shows, not a silent reset
     data = mujoco.MjData(model)
+    previous = mujoco.get_mju_user_warning()
+    mujoco.set_mju_user_warning(lambda message: None)  # an instability is reported as the reason, not printed
+    try:
+        return _run(model, data, postures, reached, targets, trial, start)
+    finally:
+        mujoco.set_mju_user_warning(previous)
+
+
+def _run(model: Any, data: Any, postures: Sequence[Sequence[float]], reached: Sequence[Sequence[float]],
+         targets: Sequence[Sequence[float]], trial: int, start: float) -> DesignSimulation:
+    import mujoco
+
     kp = model.actuator_gainprm[:, 0].copy()
     kv = -model.actuator_biasprm[:, 2].copy()
     force_range = np.abs(model.actuator_forcerange).max(axis=1)
@@ -135,17 +153,19 @@ def simulate_model(model: Any, postures: Sequence[Sequence[float]], reached: Seq
     zero = np.zeros(model.nv)
     for k, q_goal in enumerate(Q):
         q_from = Q[k - 1] if k else Q[0]
-        move_steps = int(round(MOVE_TIME / dt)) if k else 0
-        hold_steps = int(round(HOLD_TIME / dt))
-        judged = int(round(WINDOW / dt))
+        move_steps = math.ceil(MOVE_TIME / dt) if k else 0
+        hold_steps = max(1, math.ceil(HOLD_TIME / dt))
+        judged = max(1, math.ceil(WINDOW / dt))
         move_contacts, contacts = _Contacts(), _Contacts()
         peak = np.zeros(model.nu)
         errors = []
         for n in range(move_steps + hold_steps):
             mujoco.mj_step1(model, data)
-            if not np.all(np.isfinite(data.qpos)) or data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number:
-                return DesignSimulation(trial, False, f"unstable at t = {data.time:.3f} s (target {k}): the "
-                                        "accelerations are not finite", **gains, targets=tuple(holds),
+            bad = [w for w in _UNSTABLE if data.warning[w].number]
+            if bad or not np.all(np.isfinite(data.qpos)):
+                what = ", ".join(_UNSTABLE[w] for w in bad) or "positions"
+                return DesignSimulation(trial, False, f"unstable at t = {data.time:.3f} s (target {k}): {what} not "
+                                        "finite or huge", **gains, targets=tuple(holds),
                                         seconds=time.perf_counter() - start, steps=steps)
             holding = n >= move_steps
             if holding:
