@@ -44,7 +44,7 @@ if TYPE_CHECKING:
 #: so the PD gains of :func:`pd_gains` stay stable at this step.
 TIMESTEP = 0.001
 #: PD gains: each joint a critically damped second-order system of this natural frequency [Hz]
-#: on its own diagonal entry of the joint-space inertia matrix at the first target posture.
+#: on its own largest diagonal entry of the joint-space inertia matrix over the target postures.
 PD_FREQUENCY = 5.0
 PD_DAMPING_RATIO = 1.0
 #: [kg m^2] floor of that diagonal entry, for a joint that moves (almost) no inertia.
@@ -179,7 +179,7 @@ def build_spec(assembly: Assembly, task: "Task", postures: Sequence[Sequence[flo
     for k, q in enumerate(postures):
         spec.add_key(name=f"target_{k}", qpos=[float(v) for v in q], ctrl=[float(v) for v in q])
     if chain.joints:
-        kp, kv = pd_gains(spec.compile(), postures[0] if len(postures) else np.zeros(chain.dof))
+        kp, kv = pd_gains(spec.compile(), postures if len(postures) else [np.zeros(chain.dof)])
         for actuator, p, v in zip(spec.actuators, kp, kv):
             actuator.set_to_position(kp=float(p), kv=float(v))
     return spec
@@ -200,17 +200,21 @@ def _environment(spec: "mujoco.MjSpec", task: "Task", chain: SerialChain) -> Non
                       size=(0.5 * np.asarray(obstacle.size, dtype=float)).tolist(), rgba=list(_ENVIRONMENT_RGBA))
 
 
-def pd_gains(model: "mujoco.MjModel", q: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
+def pd_gains(model: "mujoco.MjModel", postures: Sequence[Sequence[float]]) -> tuple[np.ndarray, np.ndarray]:
     """(kp [N m/rad], kv [N m s/rad]) per joint: ``kp = M_ii w^2``, ``kv = 2 zeta M_ii w`` with
-    ``w = 2 pi PD_FREQUENCY``, ``zeta = PD_DAMPING_RATIO`` and ``M_ii`` the diagonal of the
-    joint-space inertia at posture ``q`` [rad] (at least :data:`MIN_JOINT_INERTIA`)."""
+    ``w = 2 pi PD_FREQUENCY``, ``zeta = PD_DAMPING_RATIO`` and ``M_ii`` the largest diagonal entry
+    of the joint-space inertia over ``postures`` [rad] (at least :data:`MIN_JOINT_INERTIA`): no
+    joint is slower than that at any target (the first posture alone left a joint at 0.7 Hz
+    where it carried 60 times the inertia, 1.2 mm off after a 1 s hold)."""
     import mujoco
 
     data = mujoco.MjData(model)
-    data.qpos[:] = np.asarray(q, dtype=float)
-    mujoco.mj_forward(model, data)
+    inertia = np.full(model.nv, MIN_JOINT_INERTIA)
     M = np.zeros((model.nv, model.nv))
-    mujoco.mj_fullM(model, data, M)
-    inertia = np.maximum(np.diag(M), MIN_JOINT_INERTIA)
+    for q in postures:
+        data.qpos[:] = np.asarray(q, dtype=float)
+        mujoco.mj_forward(model, data)
+        mujoco.mj_fullM(model, data, M)
+        inertia = np.maximum(inertia, np.diag(M))
     w = 2.0 * np.pi * PD_FREQUENCY
     return inertia * w * w, 2.0 * PD_DAMPING_RATIO * inertia * w

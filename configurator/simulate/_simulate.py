@@ -10,7 +10,7 @@ Controller: PD with gravity feedforward through the position actuators of the MJ
 ``tau = kp (q_ref - q) + kv (qd_ref - qd) + b(q, qd)`` where ``b`` is MuJoCo's bias force
 (gravity, and Coriolis terms that vanish at rest) at the measured state, and the gains are
 those of :func:`configurator.export._mjcf.pd_gains` (each joint critically damped at 5 Hz on its
-diagonal inertia at the first posture). The feedforward rides on the set point
+largest diagonal inertia over the target postures). The feedforward rides on the set point
 (``ctrl = q_ref + (kv qd_ref + b) / kp``), so the actuator's ``forcerange`` (the rated torque)
 limits the whole torque.
 
@@ -231,7 +231,7 @@ def simulate_run(run_dir: str | Path, trial: int | None = None) -> list[DesignSi
         "task": task.name,
         "settings": {"move_time_s": MOVE_TIME, "hold_time_s": HOLD_TIME, "window_s": WINDOW, "max_error_m": MAX_ERROR,
                      "contact_tolerance_m": CONTACT_TOLERANCE,
-                     "controller": "PD + MuJoCo bias force feedforward, kp = M_ii (2 pi 5 Hz)^2, kv = 2 M_ii (2 pi 5 Hz)"},
+                     "controller": "PD + MuJoCo bias force feedforward, kp = M_ii (2 pi 5 Hz)^2, kv = 2 M_ii (2 pi 5 Hz), M_ii the largest over the target postures"},
         "designs": [r.to_json() for r in results],
     }
     write_atomic(run_dir / SIMULATION_NAME, json.dumps(document, indent=1, allow_nan=False,
