@@ -123,6 +123,7 @@ def _parser() -> argparse.ArgumentParser:
 
     simulate = sub.add_parser("simulate", help="run each design's task in MuJoCo under its rated torques; exit 1 if one fails")
     _designs_arguments(simulate)
+    simulate.add_argument("--no-recording", action="store_true", help="do not write simulation.rrd (the simulated motion)")
     simulate.set_defaults(run=_simulate)
     return parser
 

@@ -38,6 +38,8 @@ import numpy as np
 if TYPE_CHECKING:
     from grammar import Grammar
 
+    from ._record import Trace
+
     from ..export._export import Selected
     from ..task._task import Task
 
@@ -117,9 +119,10 @@ class _Contacts:
 
 
 def simulate_model(model: Any, postures: Sequence[Sequence[float]], reached: Sequence[Sequence[float]],
-                   targets: Sequence[Sequence[float]], trial: int = -1) -> DesignSimulation:
+                   targets: Sequence[Sequence[float]], trial: int = -1, trace: "Trace | None" = None) -> DesignSimulation:
     """Simulate a compiled MJCF ``model`` through ``postures`` [rad] (see the module docstring);
-    ``reached`` [m] the planned end-effector points, ``targets`` [m] the task's."""
+    ``reached`` [m] the planned end-effector points, ``targets`` [m] the task's; ``trace``
+    collects frames for the recording."""
     import mujoco
 
     start = time.perf_counter()
@@ -130,20 +133,23 @@ def simulate_model(model: Any, postures: Sequence[Sequence[float]], reached: Seq
     previous = mujoco.get_mju_user_warning()
     mujoco.set_mju_user_warning(lambda message: None)  # an instability is reported as the reason, not printed
     try:
-        return _run(model, data, postures, reached, targets, trial, start)
+        return _run(model, data, postures, reached, targets, trial, start, trace)
     finally:
         mujoco.set_mju_user_warning(previous)
 
 
 def _run(model: Any, data: Any, postures: Sequence[Sequence[float]], reached: Sequence[Sequence[float]],
-         targets: Sequence[Sequence[float]], trial: int, start: float) -> DesignSimulation:
+         targets: Sequence[Sequence[float]], trial: int, start: float, trace: "Trace | None") -> DesignSimulation:
     import mujoco
+
+    from ._record import SAMPLE_PERIOD
 
     kp = model.actuator_gainprm[:, 0].copy()
     kv = -model.actuator_biasprm[:, 2].copy()
     force_range = np.abs(model.actuator_forcerange).max(axis=1)
     ee = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, "end_effector")
     dt = model.opt.timestep
+    every = max(1, round(SAMPLE_PERIOD / dt))
     Q = [np.asarray(q, dtype=float) for q in postures]
     data.qpos[:] = Q[0]
     mujoco.mj_forward(model, data)
@@ -175,6 +181,8 @@ def _run(model: Any, data: Any, postures: Sequence[Sequence[float]], reached: Se
                 qd_ref = dq_ds / MOVE_TIME
             data.ctrl[:] = q_ref + (kv * qd_ref + data.qfrc_bias) / kp
             (contacts if holding else move_contacts).add(model, data)
+            if trace is not None and steps % every == 0:
+                trace.add(data, ee)
             if holding and n >= move_steps + hold_steps - judged:
                 errors.append(float(np.linalg.norm(data.site_xpos[ee] - np.asarray(reached[k]))))
             mujoco.mj_step2(model, data)
@@ -205,8 +213,12 @@ def _run(model: Any, data: Any, postures: Sequence[Sequence[float]], reached: Se
                             seconds=time.perf_counter() - start, steps=steps)
 
 
-def simulate_selected(grammar: "Grammar", task: "Task", selected: "Selected") -> DesignSimulation:
-    """Build the design's MJCF and simulate it; a model MuJoCo refuses is a failed design."""
+def simulate_selected(grammar: "Grammar", task: "Task", selected: "Selected",
+                      traces: "dict[int, Trace] | None" = None) -> DesignSimulation:
+    """Build the design's MJCF and simulate it; a model MuJoCo refuses is a failed design.
+    With ``traces``, the design's frames are added to it under its trial."""
+    from ._record import Trace
+
     from ..evaluation._candidate import build
     from ..export._mjcf import build_spec
 
@@ -215,18 +227,22 @@ def simulate_selected(grammar: "Grammar", task: "Task", selected: "Selected") ->
         model = spec.compile()
     except ValueError as exc:
         return DesignSimulation(selected.trial, False, f"MuJoCo refuses the model: {str(exc).splitlines()[0]}")
+    trace = None if traces is None else traces.setdefault(selected.trial, Trace(model))
     return simulate_model(model, selected.postures, selected.reached, [t.position for t in task.targets],
-                          selected.trial)
+                          selected.trial, trace)
 
 
-def simulate_run(run_dir: str | Path, trial: int | None = None) -> list[DesignSimulation]:
-    """Simulate trial ``trial`` or every front design of a run and write ``simulation.json``."""
+def simulate_run(run_dir: str | Path, trial: int | None = None, recording: bool = True) -> list[DesignSimulation]:
+    """Simulate trial ``trial`` or every front design of a run and write ``simulation.json``
+    (and with ``recording`` the motion, ``simulation.rrd``)."""
     from ..export._export import select
     from ..results._results import write_atomic
+    from ._record import RECORDING_NAME, write_recording
 
     run_dir = Path(run_dir)
     task, grammar, designs = select(run_dir, trial)
-    results = [simulate_selected(grammar, task, s) for s in designs]
+    traces: dict[int, Trace] | None = {} if recording else None
+    results = [simulate_selected(grammar, task, s, traces) for s in designs]
     document = {
         "task": task.name,
         "settings": {"move_time_s": MOVE_TIME, "hold_time_s": HOLD_TIME, "window_s": WINDOW, "max_error_m": MAX_ERROR,
@@ -236,6 +252,8 @@ def simulate_run(run_dir: str | Path, trial: int | None = None) -> list[DesignSi
     }
     write_atomic(run_dir / SIMULATION_NAME, json.dumps(document, indent=1, allow_nan=False,
                                                        default=_finite) + "\n")
+    if traces is not None:
+        write_recording(run_dir / RECORDING_NAME, task, traces)
     return results
 
 
@@ -246,7 +264,7 @@ def _finite(value: Any) -> Any:
 def simulate_command(args: argparse.Namespace) -> int:
     """``configurator simulate RUN_DIR [--trial N | --front]``: a line per failed design, a
     summary; exit status 1 when one fails."""
-    results = simulate_run(args.run_dir, args.trial)
+    results = simulate_run(args.run_dir, args.trial, recording=not args.no_recording)
     bad = [r for r in results if not r.ok]
     for r in bad:
         print(f"trial {r.trial}: {r.reason}")

@@ -118,3 +118,27 @@ def test_an_unstable_simulation_is_a_failed_design(run: Path) -> None:
     result = simulate_model(model, selected.postures, selected.reached, [t.position for t in task.targets])
     assert not result.ok
     assert result.reason.startswith("unstable at t = ") and "not finite" in result.reason, result.reason
+
+
+def test_the_simulated_motion_is_recorded(copy: Path, capsys: pytest.CaptureFixture) -> None:
+    from rrdkit import read_rows
+
+    front = json.loads((copy / "pareto.json").read_text())["designs"]
+    design = front[0]
+    code, _, result = _simulate(copy, capsys, "--trial", str(design["trial"]))
+    assert code == 0
+    rows = read_rows(copy / "simulation.rrd", "sim_time")
+    root = f"simulation/trial-{design['trial']}"
+    frames = sorted(t for t in rows[f"{root}/robot"] if t is not None)
+    # 25 frames a second over 1 s + (1 s move + 1 s hold) per further target.
+    assert len(frames) == 25 * (1 + 2 * (len(design["targets"]) - 1))
+    (static,) = rows[f"{root}/robot"][None]
+    urdf = pin.buildModelFromUrdf(str(copy / design["urdf"]))
+    geometry = pin.buildGeomFromUrdf(urdf, str(copy / design["urdf"]), pin.GeometryType.COLLISION)
+    assert len(static["Boxes3D:half_sizes"]) == len(geometry.geometryObjects)
+    # The last frame's end effector: where pinocchio puts it at the held last posture, within 1 mm.
+    (last,) = rows[f"{root}/end_effector"][frames[-1]]
+    data = urdf.createData()
+    pin.framesForwardKinematics(urdf, data, np.array(result["designs"][0]["targets"][-1]["q_end"]))
+    assert np.linalg.norm(np.array(last["Points3D:positions"][0]) - data.oMf[urdf.getFrameId("end_effector")].translation) < 1e-3
+    assert main(["simulate", str(copy), "--trial", str(design["trial"]), "--no-recording"]) == 0
