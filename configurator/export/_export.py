@@ -121,7 +121,11 @@ def export(run_dir: str | Path, fmt: str = "mjcf", trial: int | None = None) -> 
     texts = {}
     for s in designs:  # every document made before any is written: a failure writes nothing
         if fmt == "mjcf":
-            texts[f"trial-{s.trial}.xml"] = mjcf_text(grammar, task, s)
+            try:
+                texts[f"trial-{s.trial}.xml"] = mjcf_text(grammar, task, s)
+            except ValueError as exc:  # MuJoCo's compiler refuses a part of the catalog
+                raise ConfiguratorError(f"{task.catalog_path}: trial {s.trial}: MuJoCo refuses the model: "
+                                        f"{str(exc).splitlines()[0]}") from None
         else:
             texts[f"trial-{s.trial}.urdf"] = urdf_string(build(grammar, s.design), task.payload)
     paths = []

@@ -153,10 +153,9 @@ def build_spec(assembly: Assembly, task: "Task", postures: Sequence[Sequence[flo
             else:  # a point mass (the payload): MuJoCo takes zero principal moments
                 body.inertia = [0.0, 0.0, 0.0]
         for k, (size, T_body_box) in enumerate(b.boxes):
-            geom = body.add_geom(name=f"{b.name}_box{k}", type=mujoco.mjtGeom.mjGEOM_BOX,
-                                 size=(0.5 * np.asarray(size, dtype=float)).tolist(), pos=T_body_box[:3, 3].tolist(),
-                                 quat=_quat(T_body_box[:3, :3]), rgba=list(_RGBA.get(kinds.get(b.name, ""), (0.8,) * 4)))
-            geom.group = 0
+            body.add_geom(name=f"{b.name}_box{k}", type=mujoco.mjtGeom.mjGEOM_BOX,
+                          size=(0.5 * np.asarray(size, dtype=float)).tolist(), pos=T_body_box[:3, 3].tolist(),
+                          quat=_quat(T_body_box[:3, :3]), rgba=list(_RGBA.get(kinds.get(b.name, ""), (0.8,) * 4)))
     last = frames[-1] if frames else spec.worldbody
     ee = last.add_body(name="end_effector")
     _place(ee, chain.T_joint_ee if frames else chain.T_world_base @ chain.T_joint_ee)
