@@ -245,6 +245,9 @@ def simulate_run(run_dir: str | Path, trial: int | None = None, recording: bool 
     results = [simulate_selected(grammar, task, s, traces) for s in designs]
     document = {
         "task": task.name,
+        # pareto.json's trial count when simulated: simulation.json is not part of the output
+        # set, so a later solve leaves it, and this tells which front it belongs to.
+        "trials": _front_trials(run_dir),
         "settings": {"move_time_s": MOVE_TIME, "hold_time_s": HOLD_TIME, "window_s": WINDOW, "max_error_m": MAX_ERROR,
                      "contact_tolerance_m": CONTACT_TOLERANCE,
                      "controller": "PD + MuJoCo bias force feedforward, kp = M_ii (2 pi 5 Hz)^2, kv = 2 M_ii (2 pi 5 Hz), M_ii the largest over the target postures"},
@@ -255,6 +258,12 @@ def simulate_run(run_dir: str | Path, trial: int | None = None, recording: bool 
     if traces is not None:
         write_recording(run_dir / RECORDING_NAME, task, traces)
     return results
+
+
+def _front_trials(run_dir: Path) -> int | None:
+    from .._files import PARETO_NAME
+
+    return json.loads((run_dir / PARETO_NAME).read_text()).get("trials")
 
 
 def _finite(value: Any) -> Any:

@@ -24,6 +24,7 @@ import numpy as np
 
 from .._errors import ConfiguratorError
 from .._files import PARETO_NAME
+from ..export._check import mjcf_problems
 from ._urdf_parts import PartTree, part_tree
 
 TOLERANCE = 1e-6  #: [m], [N m], [rad]: the largest disagreement that passes
@@ -147,7 +148,7 @@ def verify_design(run_dir: Path, design: dict[str, Any], joint_overlap: float, e
     expected = math.inf if reported_clearance is None else float(reported_clearance)
     if not (math.isinf(expected) and math.isinf(clearance)) and not abs(expected - clearance) <= TOLERANCE:
         problems.append(f"clearance {expected:.6g} m reported, {clearance:.6g} m from the URDF")
-    problems += __import__("configurator.export._check", fromlist=["_"]).mjcf_problems(run_dir, design)  # MuJoCo vs pinocchio
+    problems += mjcf_problems(run_dir, design)  # the design's MJCF (MuJoCo) against its URDF (pinocchio)
     return DesignCheck(int(design["trial"]), len(design["targets"]), tuple(problems), clearance)
 
 
