@@ -50,6 +50,12 @@ _PUBLIC = {
     "non_dominated": ".results._pareto",
     "hypervolume": ".results._pareto",
     "view": ".recording._view",
+    # MuJoCo: MJCF export and simulation (names other than the subpackages `export`, `simulate`)
+    "export_designs": ".export._export:export",
+    "mjcf_spec": ".export._mjcf:build_spec",
+    "mjcf_cross_check": ".export._check:cross_check",
+    "simulate_designs": ".simulate._simulate:simulate_run",
+    "DesignSimulation": ".simulate._simulate",
     # catalogs
     "catalog_summary": ".cli._catalog_summary",
 }
