@@ -18,6 +18,8 @@ from typing import Any
 
 import numpy as np
 
+from ._mjcf import ROOT_BODY
+
 #: Relative tolerance: both files hold every number to the last bit, so what remains is the
 #: rounding of two different algorithms (MuJoCo's inertia diagonalisation, quaternions against
 #: pinocchio's rotation matrices), measured at or below 1e-15 here.
@@ -90,7 +92,7 @@ def cross_check(mjcf: str | Path, urdf: str | Path, postures: int = 20, seed: in
            for k in range(model.nkey)]
     bodies = [(b, mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, b)) for b in range(1, model.nbody)]
     frames = {f.name: i for i, f in enumerate(pmodel.frames) if f.type == pin.FrameType.BODY}
-    missing = [n for _, n in bodies if n not in frames and not n.startswith(("surface", "obstacle_"))]
+    missing = [n for _, n in bodies if n not in frames and n != ROOT_BODY and not n.startswith(("surface", "obstacle_"))]
     if missing:
         out.problems.append(f"bodies without a URDF link: {', '.join(missing)}")
     ee_site = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, "end_effector")

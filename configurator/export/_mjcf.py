@@ -1,14 +1,14 @@
 """MJCF of a design, built with MuJoCo's model editor (``mujoco.MjSpec``) from the same assembly
 and serial chain the URDF comes from: no string template, no URDF conversion.
 
-Body tree (names as the URDF's links, so a body's frame is the URDF link's frame)::
+Body tree: the URDF's, link for link (same names, same frames, the same origins)::
 
-    world -> base, module_1                       (fixed to the world: the parts of joint 0)
-          -> module_1_shaft (joint_1) -> attachment_1, module_2, module_2_shaft (joint_2) -> ...
-             ... module_N_shaft (joint_N) -> attachment_N, end_effector (site), payload
+    world -> root -> base -> module_1 -> module_1_shaft (joint_1) -> attachment_1 -> module_2 -> ...
+          ... -> module_N_shaft (joint_N) -> attachment_N -> end_effector (site), payload
 
-Each ``module_i_shaft`` body sits in the joint frame ``J_i`` and carries the hinge; the parts
-that turn with joint ``i`` hang from it at ``T_joint_body``. Masses, centres of mass and inertia
+Each ``module_i_shaft`` body sits in the joint frame and carries the hinge. Nesting every part
+under the part carrying it (not under the world) also lets pinocchio's MJCF reader see the parts
+fixed to the world. Masses, centres of mass and inertia
 tensors are the catalog's (``explicitinertial``, ``inertiafromgeom`` false; MuJoCo stores them
 diagonalised); the parts' boxes are the geoms (collision and visual). Each joint gets a position
 actuator whose ``forcerange`` is the module's rated torque, gains from :func:`pd_gains`. The
@@ -51,6 +51,8 @@ PD_DAMPING_RATIO = 1.0
 MIN_JOINT_INERTIA = 1e-6
 #: Joint armature [kg m^2] and damping [N m s/rad]: the catalog has no such fields yet.
 ARMATURE, DAMPING = 0.0, 0.0
+#: The massless body at the world's origin that the robot hangs from (see build_spec).
+ROOT_BODY = "root"
 _RGBA = {"base_mount": (0.3, 0.3, 0.3, 1.0), "module": (0.15, 0.15, 0.2, 1.0), "attachment": (0.75, 0.75, 0.8, 1.0)}
 _ENVIRONMENT_RGBA = (0.55, 0.45, 0.35, 1.0)
 
@@ -102,6 +104,20 @@ def _quat(R: np.ndarray) -> list[float]:
     return q.tolist()
 
 
+def _inertial(body: "mujoco.MjsBody", mass: float = 0.0, com: Sequence[float] = (0.0, 0.0, 0.0),
+              inertia: np.ndarray | None = None) -> None:
+    """An explicit inertial on every body, massless ones too: pinocchio's MJCF reader needs one
+    wherever the compiler does not derive it from the geoms."""
+    body.explicitinertial = True
+    body.mass = float(mass)
+    body.ipos = [float(v) for v in com]  # set even when zero: the XML writer omits unset ones
+    I = np.zeros((3, 3)) if inertia is None else np.asarray(inertia, dtype=float)
+    if np.any(I != 0.0):
+        body.fullinertia = [I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2]]
+    else:  # a point mass (the payload) or a massless frame: zero principal moments
+        body.inertia = [0.0, 0.0, 0.0]
+
+
 def _place(body: "mujoco.MjsBody", T: np.ndarray) -> None:
     body.pos = T[:3, 3].tolist()
     body.quat = _quat(T[:3, :3])
@@ -124,41 +140,54 @@ def build_spec(assembly: Assembly, task: "Task", postures: Sequence[Sequence[flo
     spec.option.gravity = GRAVITY.tolist()
     spec.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_FILTERPARENT
 
-    frames: list[mujoco.MjsBody] = []
-    parent = spec.worldbody
-    T_parent = chain.T_world_base
-    for i, joint in enumerate(chain.joints):
-        shaft = parent.add_body(name=shaft_name(chain, i))
-        _place(shaft, joint.T_parent_joint if i else T_parent @ joint.T_parent_joint)
-        shaft.add_joint(name=joint.name, type=mujoco.mjtJoint.mjJNT_HINGE, axis=list(map(float, joint.axis)),
-                        range=[float(joint.lower), float(joint.upper)], limited=mujoco.mjtLimited.mjLIMITED_TRUE,
-                        armature=ARMATURE, damping=DAMPING)
-        frames.append(shaft)
-        parent = shaft
-    kinds = {n: assembly.graph.nodes[n]["kind"] for n in assembly.graph}
+    # The URDF's tree: each part under the part carrying it, at the assembly graph's edge
+    # transform (exactly the URDF's joint origins); a module's shaft body carries its hinge.
+    g = assembly.graph
+    kinds = {n: g.nodes[n]["kind"] for n in g}
+    # pinocchio's MJCF reader puts the first body at the origin whatever its pose: the robot
+    # hangs from a massless body "root" at the world's origin, so the base keeps its position.
+    root = spec.worldbody.add_body(name=ROOT_BODY)
+    _inertial(root)
+    made: dict[str, mujoco.MjsBody] = {}
     for b in chain.bodies:
-        if b.joint == 0:
-            body = spec.worldbody.add_body(name=b.name)
+        if b.name == "payload":
+            continue
+        (parent_name,) = g.predecessors(b.name) if b.name != "base" else (None,)
+        if parent_name is None:
+            body = root.add_body(name=b.name)
             _place(body, chain.T_world_base @ b.T_joint_body)
         else:
-            body = frames[b.joint - 1].add_body(name=b.name)
-            _place(body, b.T_joint_body)
-        if b.mass > 0.0:
-            body.explicitinertial = True
-            body.mass = float(b.mass)
-            body.ipos = [float(v) for v in b.com]  # set even when zero: the XML writer omits unset ones
-            I = np.asarray(b.inertia, dtype=float)
-            if np.any(I != 0.0):
-                body.fullinertia = [I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2]]
-            else:  # a point mass (the payload): MuJoCo takes zero principal moments
-                body.inertia = [0.0, 0.0, 0.0]
+            edge = g.edges[parent_name, b.name]
+            parent = made[parent_name]
+            if edge["kind"] == "joint":
+                joint = chain.joints[edge["joint"] - 1]
+                parent = made[f"{parent_name}_shaft"] = parent.add_body(name=f"{parent_name}_shaft")
+                _inertial(parent)
+                _place(parent, g.nodes[parent_name]["part"].joint.origin.matrix())
+                parent.add_joint(name=joint.name, type=mujoco.mjtJoint.mjJNT_HINGE, axis=list(map(float, joint.axis)),
+                                 range=[float(joint.lower), float(joint.upper)],
+                                 limited=mujoco.mjtLimited.mjLIMITED_TRUE, armature=ARMATURE, damping=DAMPING,
+                                 # the rated torque on the joint too: pinocchio reads it as the effort limit
+                                 actfrcrange=[-float(joint.effort), float(joint.effort)],
+                                 actfrclimited=mujoco.mjtLimited.mjLIMITED_TRUE)
+            body = parent.add_body(name=b.name)
+            _place(body, edge["T"])
+        made[b.name] = body
+        _inertial(body, b.mass, b.com, b.inertia)
         for k, (size, T_body_box) in enumerate(b.boxes):
             body.add_geom(name=f"{b.name}_box{k}", type=mujoco.mjtGeom.mjGEOM_BOX,
                           size=(0.5 * np.asarray(size, dtype=float)).tolist(), pos=T_body_box[:3, 3].tolist(),
                           quat=_quat(T_body_box[:3, :3]), rgba=list(_RGBA.get(kinds.get(b.name, ""), (0.8,) * 4)))
-    last = frames[-1] if frames else spec.worldbody
-    ee = last.add_body(name="end_effector")
-    _place(ee, chain.T_joint_ee if frames else chain.T_world_base @ chain.T_joint_ee)
+    last = f"attachment_{assembly.joints}"
+    T_last_ee = g.nodes[last]["part"].face.matrix(g.nodes[last]["length"] or 0.0)
+    for b in chain.bodies:
+        if b.name == "payload":  # a point mass on the end effector, as in the URDF
+            payload = made[last].add_body(name="payload")
+            _place(payload, T_last_ee)
+            _inertial(payload, b.mass, b.com, b.inertia)
+    ee = made[last].add_body(name="end_effector")
+    _inertial(ee)
+    _place(ee, T_last_ee)
     ee.add_site(name="end_effector", size=[0.005, 0.005, 0.005], rgba=[0.1, 0.6, 0.1, 1.0])
     for k, target in enumerate(task.targets):
         spec.worldbody.add_site(name=f"target_{k}", pos=np.asarray(target.position, dtype=float).tolist(),
@@ -190,10 +219,12 @@ def _environment(spec: "mujoco.MjSpec", task: "Task", chain: SerialChain) -> Non
     height = task.environment.surface_height(chain)
     if height is not None:
         body = spec.worldbody.add_body(name="surface", pos=[0.0, 0.0, float(height)])
+        _inertial(body)
         body.add_geom(name="surface", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0.0, 0.0, 0.05],
                       rgba=list(_ENVIRONMENT_RGBA[:3]) + [0.4])
     for obstacle in task.environment.obstacles:
         body = spec.worldbody.add_body(name=f"obstacle_{obstacle.name}")
+        _inertial(body)
         _place(body, obstacle.T_world_box)
         body.add_geom(name=f"obstacle_{obstacle.name}", type=mujoco.mjtGeom.mjGEOM_BOX,
                       size=(0.5 * np.asarray(obstacle.size, dtype=float)).tolist(), rgba=list(_ENVIRONMENT_RGBA))

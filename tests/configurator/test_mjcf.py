@@ -78,7 +78,7 @@ def test_solve_writes_an_mjcf_that_matches_the_urdf_in_pinocchio(run: Path) -> N
             mujoco.mj_forward(model, data)
             pin.framesForwardKinematics(urdf, pdata, q)
             for b, name in enumerate(_body_names(model)):
-                if name in ("world", "surface"):
+                if name in ("world", "root", "surface"):
                     continue
                 M = pdata.oMf[urdf.getFrameId(name)]
                 assert _close(data.xpos[b], M.translation), name
@@ -92,6 +92,29 @@ def test_solve_writes_an_mjcf_that_matches_the_urdf_in_pinocchio(run: Path) -> N
             assert _close(data.qfrc_inverse, pin.computeGeneralizedGravity(urdf, pdata, q))
         # At a target posture the torque is the one pareto.json reports.
         assert _close(data.qfrc_inverse, [design["targets"][-1]["torque"][n] for n in names])
+
+
+def test_pinocchio_reads_the_mjcf_as_the_robot_of_the_urdf(run: Path) -> None:
+    """pinocchio's own MJCF reader against its URDF reader: the same masses, limits, efforts,
+    body frames and gravity torques."""
+    rng = np.random.default_rng(5)
+    for design in json.loads((run / "pareto.json").read_text())["designs"]:
+        from_mjcf = pin.buildModelFromMJCF(str(run / "designs" / f"trial-{design['trial']}.xml"))
+        from_urdf = pin.buildModelFromUrdf(str(run / design["urdf"]))
+        assert [n for n in from_mjcf.names] == [n for n in from_urdf.names]
+        assert _close(sum(I.mass for I in from_mjcf.inertias), sum(I.mass for I in from_urdf.inertias))
+        for field in ("lowerPositionLimit", "upperPositionLimit", "effortLimit"):
+            assert np.array_equal(getattr(from_mjcf, field), getattr(from_urdf, field)), field
+        bodies = [f.name for f in from_urdf.frames if f.type == pin.FrameType.BODY and f.name != "world"]
+        dm, du = from_mjcf.createData(), from_urdf.createData()
+        for _ in range(5):
+            q = rng.uniform(from_urdf.lowerPositionLimit, from_urdf.upperPositionLimit)
+            pin.framesForwardKinematics(from_mjcf, dm, q)
+            pin.framesForwardKinematics(from_urdf, du, q)
+            for name in bodies:
+                assert _close(dm.oMf[from_mjcf.getFrameId(name, pin.FrameType.BODY)].homogeneous,
+                              du.oMf[from_urdf.getFrameId(name, pin.FrameType.BODY)].homogeneous), name
+            assert _close(pin.computeGeneralizedGravity(from_mjcf, dm, q), pin.computeGeneralizedGravity(from_urdf, du, q))
 
 
 def test_the_file_holds_every_number_exactly(run: Path) -> None:
