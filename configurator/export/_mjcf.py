@@ -8,9 +8,9 @@ Body tree: the URDF's, link for link (same names, same frames, the same origins)
 
 Each ``module_i_shaft`` body sits in the joint frame and carries the hinge. Nesting every part
 under the part carrying it (not under the world) also lets pinocchio's MJCF reader see the parts
-fixed to the world. Masses, centres of mass and inertia
-tensors are the catalog's (``explicitinertial``, ``inertiafromgeom`` false; MuJoCo stores them
-diagonalised); the parts' boxes are the geoms (collision and visual). Each joint gets a position
+fixed to the world. Masses, centres of mass and inertia tensors are the catalog's
+(``explicitinertial``, ``inertiafromgeom`` false; MuJoCo stores them diagonalised); the parts'
+boxes are the geoms (collision and visual). Each joint gets a position
 actuator whose ``forcerange`` is the module's rated torque, gains from :func:`pd_gains`. The
 payload is a point mass at the end effector, the task's targets are sites ``target_<k>``, the
 surface a plane and the obstacles boxes (each a static body of its own, so contacts with them
@@ -19,8 +19,8 @@ can be excluded one by one), the target postures keyframes ``target_<k>``.
 Contacts follow the project's collision rule (:mod:`grammar._overlap`): MuJoCo's parent filter
 is off (it would skip pairs the rule checks, e.g. a link and the module two joints on) and the
 pairs the rule never checks (parts joined directly) are ``<exclude>``\\ d. Pairs that meet at a
-joint may interpenetrate by ``catalog.joint_overlap``; MuJoCo has no allowed depth for a contact
-(a negative margin is not allowed), so when ``joint_overlap > 0`` those pairs are excluded too
+joint may interpenetrate by ``catalog.joint_overlap``; a MuJoCo contact has no allowed depth (a
+margin only makes it start earlier), so when ``joint_overlap > 0`` those pairs are excluded too
 (and the parts that may reach into the surface that far): the project's own rule checks them at
 the target postures. Parts fixed to the world never meet the environment in MuJoCo (static
 against static is not computed); the zero-posture check of the search covers them.
@@ -63,11 +63,6 @@ class ContactRule:
 
     joined: tuple[tuple[str, str], ...]  #: parts joined directly (never checked by the rule)
     at_joint: tuple[tuple[str, str], ...]  #: pairs with the joint_overlap allowance > 0 (incl. "surface")
-
-
-def shaft_name(chain: SerialChain, i: int) -> str:
-    """The body carrying joint ``i`` (0-based): the URDF's ``<module>_shaft`` link."""
-    return f"{chain.joints[i].module}_shaft"
 
 
 def contact_rule(assembly: Assembly, chain: SerialChain, surface: bool) -> ContactRule:
