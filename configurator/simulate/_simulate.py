@@ -18,7 +18,8 @@ Per target, over the last :data:`WINDOW` of its hold: the largest end-effector d
 point the evaluation reached (the criterion: at most :data:`MAX_ERROR`), the distance to the
 target itself (for information), the peak actuator force against its range (saturated = at the
 range), and the contacts deeper than :data:`CONTACT_TOLERANCE` (every contact the MJCF keeps is a
-pair the collision rule forbids). A design fails on an error above 1 mm, a saturated actuator or
+pair the collision rule forbids; the pairs it excludes for their ``joint_overlap`` allowance are
+judged by the project's rule at the posture that ends each hold). A design fails on an error above 1 mm, a saturated actuator or
 a contact during a hold, or a simulation that goes unstable; contacts during the moves are
 reported apart (the joint-space path is not planned against collisions).
 """
@@ -29,7 +30,7 @@ import argparse
 import json
 import math
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Sequence
 
@@ -82,6 +83,7 @@ class DesignSimulation:
     targets: tuple[TargetHold, ...] = ()
     seconds: float = 0.0  #: wall-clock time of the simulation [s]
     steps: int = 0
+    rule_pairs: int = 0  #: pairs judged by the project's collision rule (joint_overlap), not MuJoCo
 
     def to_json(self) -> dict[str, Any]:
         return asdict(self)
@@ -216,20 +218,37 @@ def _run(model: Any, data: Any, postures: Sequence[Sequence[float]], reached: Se
 def simulate_selected(grammar: "Grammar", task: "Task", selected: "Selected",
                       traces: "dict[int, Trace] | None" = None) -> DesignSimulation:
     """Build the design's MJCF and simulate it; a model MuJoCo refuses is a failed design.
-    With ``traces``, the design's frames are added to it under its trial."""
+    With ``traces``, the design's frames are added to it under its trial.
+
+    The pairs the MJCF excludes because they may interpenetrate by ``joint_overlap`` (MuJoCo has
+    no allowed depth) are judged by the project's collision rule at each held posture instead."""
     from ._record import Trace
 
-    from ..evaluation._candidate import build
-    from ..export._mjcf import build_spec
+    from ..evaluation._candidate import build, posture_check
+    from ..export._mjcf import build_spec, contact_rule
 
+    assembly = build(grammar, selected.design)
     try:
-        spec = build_spec(build(grammar, selected.design), task, selected.postures)
-        model = spec.compile()
+        model = build_spec(assembly, task, selected.postures).compile()
     except ValueError as exc:
         return DesignSimulation(selected.trial, False, f"MuJoCo refuses the model: {str(exc).splitlines()[0]}")
     trace = None if traces is None else traces.setdefault(selected.trial, Trace(model))
-    return simulate_model(model, selected.postures, selected.reached, [t.position for t in task.targets],
-                          selected.trial, trace)
+    result = simulate_model(model, selected.postures, selected.reached, [t.position for t in task.targets],
+                            selected.trial, trace)
+    chain = assembly.chain().with_payload(task.payload)
+    allowed = {frozenset(p) for p in contact_rule(assembly, chain, task.environment.surface_height(chain) is not None).at_joint}
+    if not allowed or not result.targets:
+        return result
+    check = posture_check(assembly, chain, task.environment)
+    holds, reasons = [], [result.reason] if result.reason else []
+    for k, hold in enumerate(result.targets):
+        beyond = tuple((o.part_a, o.part_b, float(o.depth)) for o in check.report(np.array(hold.q_end)).overlaps
+                       if frozenset((o.part_a, o.part_b)) in allowed)
+        if beyond:
+            reasons.append(f"target {k}: parts meeting at a joint go deeper than joint_overlap during the hold "
+                           f"({', '.join(f'{a}-{b}' for a, b, _ in beyond)})")
+        holds.append(replace(hold, contacts=hold.contacts + beyond))
+    return replace(result, ok=not reasons, reason="; ".join(reasons), targets=tuple(holds), rule_pairs=len(allowed))
 
 
 def simulate_run(run_dir: str | Path, trial: int | None = None, recording: bool = True) -> list[DesignSimulation]:

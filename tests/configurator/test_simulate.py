@@ -142,3 +142,22 @@ def test_the_simulated_motion_is_recorded(copy: Path, capsys: pytest.CaptureFixt
     pin.framesForwardKinematics(urdf, data, np.array(result["designs"][0]["targets"][-1]["q_end"]))
     assert np.linalg.norm(np.array(last["Points3D:positions"][0]) - data.oMf[urdf.getFrameId("end_effector")].translation) < 1e-3
     assert main(["simulate", str(copy), "--trial", str(design["trial"]), "--no-recording"]) == 0
+
+
+def test_pairs_meeting_at_a_joint_are_judged_by_the_rule(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    """The general catalog's links reach 0.075 m into each other at a joint by design: MuJoCo
+    cannot allow a depth, so those pairs are out of its contacts and the collision rule judges
+    them at each held posture. With the allowance made 0.1 mm, a design on the front fails."""
+    root = Path(__file__).resolve().parents[2]
+    out = tmp_path / "general"
+    assert main(["solve", str(root / "examples" / "general_target1.toml"), "--trials", "20", "--sampler", "random",
+                 "--joints", "2", "--out", str(out), "--no-recording", "--quiet"]) == 0
+    code, _, result = _simulate(out, capsys, "--no-recording")
+    assert code == 0 and all(d["ok"] and d["rule_pairs"] > 0 for d in result["designs"])
+    catalog = (out / "catalog.toml").read_text()
+    (out / "catalog.toml").unlink()  # a link into the output set: replace it, do not write through it
+    assert "joint_overlap = 0.075" in catalog
+    (out / "catalog.toml").write_text(catalog.replace("joint_overlap = 0.075", "joint_overlap = 0.0001"))
+    code, out_text, result = _simulate(out, capsys, "--no-recording")
+    assert code == 1
+    assert any("deeper than joint_overlap" in d["reason"] for d in result["designs"]), out_text
