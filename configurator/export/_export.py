@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -158,5 +157,5 @@ def export_command(args: argparse.Namespace) -> int:
     paths = export(args.run_dir, args.format, args.trial)
     for path in paths:
         print(path)
-    print(f"export {args.run_dir}: {len(paths)} {args.format.upper()} file{'s' * (len(paths) != 1)}", file=sys.stderr)
+    print(f"export {args.run_dir}: {len(paths)} {args.format.upper()} file{'s' * (len(paths) != 1)}")
     return 0
