@@ -92,8 +92,8 @@ def select(run_dir: str | Path, trial: int | None = None,
             return task, grammar, [Selected(trial, record.design, tuple(t.q for t in record.result.targets),
                                             tuple(t.reached for t in record.result.targets))]
     known = ", ".join(str(t) for t in sorted(entries)) or "none"
-    raise ConfiguratorError(f"{run_dir}: --trial {trial}: no evaluated design with that trial number "
-                            f"(front trials: {known})")
+    raise ConfiguratorError(f"{run_dir}: --trial {trial}: must be a trial whose design reached the IK (not one "
+                            f"that overlapped or failed, which has no postures); front trials: {known}")
 
 
 def mjcf_text(grammar: "Grammar", task: "Task", selected: Selected) -> str:
