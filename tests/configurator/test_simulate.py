@@ -109,12 +109,14 @@ def test_an_unstable_simulation_is_a_failed_design(run: Path) -> None:
     grammar = Grammar(load_catalog(task.catalog_path))
     selected = _from_front(run, json.loads((run / "pareto.json").read_text())["designs"][0])
     model = mujoco.MjModel.from_xml_string(mjcf_text(grammar, task, selected))
-    # Gains a million times stiffer, without torque limits, on explicit Euler: the step is far
-    # beyond what that stiffness allows.
+    # Gains a million times stiffer, without torque or joint limits, on explicit Euler: the step
+    # is far beyond what that stiffness allows, and nothing bounds the motion.
     model.opt.integrator = mujoco.mjtIntegrator.mjINT_EULER
+    model.jnt_limited[:] = 0
     model.actuator_gainprm[:, 0] *= 1e6
     model.actuator_biasprm[:, 1:3] *= 1e6
     model.actuator_forcerange[:] *= 1e12
+    model.jnt_actfrcrange[:] *= 1e12
     result = simulate_model(model, selected.postures, selected.reached, [t.position for t in task.targets])
     assert not result.ok
     assert result.reason.startswith("unstable at t = ") and "not finite" in result.reason, result.reason
