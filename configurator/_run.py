@@ -155,7 +155,9 @@ class Run:
         study = self.study
         # A failing write (read-only, disk full) is results._swap's OutputError: one line, the study untouched.
         with output_set(self.path) as folder:
-            write_outputs(folder, self.task, grammar, study)
+            front = write_outputs(folder, self.task, grammar, study)
+            from .export._export import write_front_mjcf  # every front design's MJCF too (ms each)
+            write_front_mjcf(folder, self.task, grammar, front)
             write_task_copy(folder, self.task, self.storage)
             if recording:
                 from .recording._recording import record_run

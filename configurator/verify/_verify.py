@@ -32,6 +32,7 @@ import numpy as np
 
 from .._errors import ConfiguratorError
 from .._files import PARETO_NAME
+from ..export._check import mjcf_problems
 from ._reference import TOLERANCE, Reference, design_problems, front_problems, read_reference, surface_height, surface_problem
 from ._urdf_parts import part_tree
 
@@ -173,6 +174,7 @@ def verify_design(run_dir: Path, design: dict[str, Any], ref: Reference) -> Desi
     expected = math.inf if reported_clearance is None else float(reported_clearance)
     if not (math.isinf(expected) and math.isinf(clearance)) and not abs(expected - clearance) <= TOLERANCE:
         problems.append(f"clearance {expected:.6g} m reported, {clearance:.6g} m from the URDF")
+    problems += mjcf_problems(run_dir, design)  # the design's MJCF (MuJoCo) against its URDF (pinocchio)
     return DesignCheck(int(design["trial"]), len(design["targets"]), tuple(problems), clearance)
 
 
