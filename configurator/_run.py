@@ -112,7 +112,7 @@ class Run:
         """Every finished trial, in trial-number order."""
         from .results._records import records
 
-        return records(self.study, self.task.within_rating)
+        return records(self.study, self.task.within_rating, self.task.objectives)
 
     def front(self) -> list[FrontDesign]:
         """The feasible non-dominated designs of each joint count, by joint count and then E_x."""
@@ -233,7 +233,7 @@ def solve(
     from .results._records import record_of
 
     def record_of_trial(trial: "optuna.trial.FrozenTrial") -> "TrialRecord":
-        return record_of(trial, task.within_rating)
+        return record_of(trial, task.within_rating, task.objectives)
 
     callbacks = []
     if on_trial is not None:

@@ -101,6 +101,7 @@ class Part:
     density: float | None
     com: tuple[float, float, float] | None
     inertia: tuple[float, ...] | None  # ixx, iyy, izz, ixy, ixz, iyz about com [kg m^2]
+    price: float | None = None  # in the catalog's currency; None: not priced
 
     def inertial(self, length: float = 0.0) -> Inertial:
         """Mass, centre of mass and inertia at link ``length`` [m]."""
@@ -236,6 +237,12 @@ class Catalog:
     base_mounts: tuple[BaseMount, ...]
     connections: tuple[Connection, ...]
     joint_overlap: float = 0.0
+    currency: str = ""  #: what the parts' ``price`` is in ("" when no part is priced)
+
+    def unpriced(self) -> list[str]:
+        """The parts without a price, as ``kind id`` (empty when every part has one)."""
+        kinds = (("module", self.modules), ("attachment", self.attachments), ("base mount", self.base_mounts))
+        return [f"{kind} {p.id}" for kind, parts in kinds for p in parts if p.price is None]
 
     def module(self, ident: str) -> Module:
         return _by_id(self.modules, ident, "module")

@@ -25,7 +25,7 @@ from ._spatial import is_proper_rotation, rotation_from_rpy
 from ._toml import Table, check_name, load_toml, unique_ids
 
 _POSE_KEYS = ("xyz", "xyz_per_length", "rpy_deg", "quarter_turns", "matrix", "name")
-_PART_KEYS = ("id", "description", "boxes", "mass", "density", "com", "inertia")
+_PART_KEYS = ("id", "description", "boxes", "mass", "density", "com", "inertia", "price")
 
 
 def resolve_catalog_path(name_or_path: str | Path, relative_to: Path | None = None) -> Path:
@@ -47,7 +47,7 @@ def load_catalog(path: str | Path) -> Catalog:
     root = Table(load_toml(path), str(path), "")
     root.allow_only(("catalog", "placement_sets", "modules", "attachments", "base_mounts", "connections"))
     header = root.table("catalog", default={})
-    header.allow_only(("name", "description", "joint_overlap"))
+    header.allow_only(("name", "description", "joint_overlap", "currency"))
     sets = _placement_sets(root)
 
     module_tables = root.tables("modules")
@@ -67,6 +67,7 @@ def load_catalog(path: str | Path) -> Catalog:
     connections = _connections(root, modules, attachments, sets)
     if not connections:
         raise root.fail("connections", "a catalog needs at least one [[connections]] entry")
+    currency = _currency(header, modules + attachments + base_mounts)
     return Catalog(
         name=header.string("name", default=path.stem),
         path=str(path),
@@ -76,7 +77,16 @@ def load_catalog(path: str | Path) -> Catalog:
         base_mounts=base_mounts,
         connections=connections,
         joint_overlap=header.number("joint_overlap", default=0.0, low=0.0),
+        currency=currency,
     )
+
+
+def _currency(header: Table, parts: tuple[Any, ...]) -> str:
+    """``[catalog] currency``: required once any part has a ``price`` (what the numbers are in)."""
+    currency = header.string("currency") if header.has("currency") else ""
+    if any(p.price is not None for p in parts) and not currency:
+        raise header.fail("currency", "is required when a part has a price (e.g. currency = \"EUR\")")
+    return currency
 
 
 def _pose(t: Table, *, growing: bool = False) -> Pose:
@@ -166,6 +176,7 @@ def _part_fields(t: Table) -> dict[str, Any]:
         density=density,
         com=t.vector("com") if t.has("com") else None,
         inertia=inertia,
+        price=t.number("price", low=0.0) if t.has("price") else None,
     )
 
 

@@ -50,7 +50,8 @@ def _spread(count: int, most: int) -> list[int]:
 def summary(run: "cf.Run") -> None:
     """The run on stdout: the recommended design first, then the front, then what to do next."""
     from ..evaluation._evaluate import REACHED
-    from ..results._recommend import RULE, recommend, targets_reached
+    from ..objectives._registry import MEASURES
+    from ..results._recommend import recommend, rule, targets_reached
     from .._files import PARETO_NAME, PLOT_NAME, RECORDING_NAME
 
     trials = run.trials()
@@ -60,6 +61,8 @@ def summary(run: "cf.Run") -> None:
     mm = f"{1000 * REACHED:g} mm"
     counts = sorted({d.joints for d in front})
     per_count = f"the fronts of {', '.join(map(str, counts))} joints" if len(counts) > 1 else "the Pareto front"
+    if run.task.one_front:
+        per_count = "the Pareto front (one across joint counts: joints is an objective)"
     print(f"{len(trials)} trials in {here}: {len(front)} designs on {per_count}."
           + (" E_x is the sum of the targets' position errors, E_tau the sum of their joint-torque norms." if front else ""))
     if failed:
@@ -75,8 +78,13 @@ def summary(run: "cf.Run") -> None:
     print(f"Recommended: trial {r.number}, {r.joints} joints: E_x {_length(r.result.e_x)} ({chosen.reached} of "
           f"{chosen.targets} targets within {mm}; the worst, target {chosen.worst_target + 1}, "
           f"{_length(chosen.worst_error)}), E_tau {r.result.e_tau:.3g} N m")
+    by_number = {t.number: t for t in trials}
+    extra = [MEASURES[n] for n in run.task.objectives if n not in ("position_error", "torque", "joints")]
+    if extra:
+        print("  also:         " + ", ".join(f"{m.label} {r.value(m.name):.4g}{' ' + m.unit if m.unit else ''}"
+                                            for m in extra))
     print(f"  why:          {chosen.reason}")
-    print(f"  the rule:     {RULE}")
+    print(f"  the rule:     {rule(run.task.objectives)}")
     print(f"  URDF:         {shown_path(design.urdf_path)}")
     print(f"  instructions: {shown_path(design.instructions_path)}")
     recording = run.path / RECORDING_NAME
@@ -86,12 +94,14 @@ def summary(run: "cf.Run") -> None:
     shown = _spread(len(front), SUMMARY_LINES)
     what = "" if len(shown) == len(front) else f", {len(shown)} of {len(front)} spread along it"
     print(f"{per_count[0].upper()}{per_count[1:]} (by joints, then E_x{what}):")
-    print(f"  {'trial':>6}  {'joints':>6}  {'E_x':>10}  {'E_tau [N m]':>11}  within {mm}")
+    heads = "".join(f"  {m.heading:>11}" for m in extra)
+    print(f"  {'trial':>6}  {'joints':>6}  {'E_x':>10}  {'E_tau [N m]':>11}{heads}  within {mm}")
     for i in shown:
         d = front[i]
         k = targets_reached(d)
         mark = "  <- recommended" if d.trial == r.number else ""
-        print(f"  {d.trial:>6}  {d.joints:>6}  {_length(d.e_x):>10}  {d.e_tau:>11.3g}  "
+        values = "".join(f"  {by_number[d.trial].value(m.name):>11.4g}" for m in extra)
+        print(f"  {d.trial:>6}  {d.joints:>6}  {_length(d.e_x):>10}  {d.e_tau:>11.3g}{values}  "
               f"{k} of {len(d.result.targets)}{mark}")
     if len(shown) < len(front):
         print(f"  ... {len(front) - len(shown)} more in {shown_path(run.path / PARETO_NAME)}")

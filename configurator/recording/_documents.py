@@ -5,14 +5,20 @@ from __future__ import annotations
 from typing import Sequence
 
 from ..evaluation._evaluate import REACHED as REACHED_TOLERANCE
-from ..results._recommend import RULE, targets_reached
+from ..objectives._registry import MEASURES, Measure
+from ..results._recommend import rule, targets_reached
 from ..results._records import TrialRecord
 from ..task._task import Task
 from ._front import opening_design, reaches_every_target
 from ._scene import PARETO_TIMELINE, TIMELINE
 
-#: The opening design's rule: the recommendation's (``results._recommend.RULE``).
-OPENING_RULE = RULE
+#: The opening design's rule: the recommendation's (``results._recommend.rule``), for the paper's two.
+OPENING_RULE = rule()
+
+
+def _extra(record: TrialRecord) -> list[Measure]:
+    """The task's objectives beyond the paper's two (and joints, which every table shows)."""
+    return [MEASURES[n] for n in record.objectives if n not in ("position_error", "torque", "joints")]
 
 
 def candidate_summary(record: TrialRecord, place: int | None, front_size: int) -> str:
@@ -46,6 +52,7 @@ def candidate_summary(record: TrialRecord, place: int | None, front_size: int) -
         lines += [f"- E_x = {result.e_x:.4f} m ({reached} of {len(result.targets)} targets within "
                   f"{1000 * REACHED_TOLERANCE:g} mm)",
                   f"- E_tau = {result.e_tau:.3f} N m"]
+        lines += [f"- {m.label} = {record.value(m.name):.4g}{' ' + m.unit if m.unit else ''}" for m in _extra(record)]
         if result.rating_excess > 0.0:
             lines += [f"- above a module's rated torque by {result.rating_excess:.2f} N m"]
         if not feasible:
@@ -69,13 +76,16 @@ def run_summary(task: Task, rows: Sequence[TrialRecord], front: Sequence[TrialRe
     opening = opening_design(front)
     if opening is None:
         return "\n".join(lines + ["No feasible design: nothing on the front."])
+    extra = _extra(opening)
     lines += [f"## Opens on trial {opening.number}, the recommended design", "",
-              f"Rule (pareto.json `recommended`, the summary of `configurator solve`): {OPENING_RULE}.", "",
+              f"Rule (pareto.json `recommended`, the summary of `configurator solve`): {rule(opening.objectives)}.", "",
               "## Final front", "",
-              "| place | trial | joints | E_x [m] | E_tau [N m] | every target reached |",
-              "|---:|---:|---:|---:|---:|:---:|"]
+              "| place | trial | joints | E_x [m] | E_tau [N m] | " + "".join(f"{m.heading} | " for m in extra)
+              + "every target reached |",
+              "|---:|---:|---:|---:|---:|" + "---:|" * len(extra) + ":---:|"]
     for k, r in enumerate(front, start=1):
         mark = "**" if r is opening else ""
+        values = "".join(f"{r.value(m.name):.4g} | " for m in extra)
         lines.append(f"| {k} | {mark}{r.number}{mark} | {r.joints} | {r.result.e_x:.4g} | {r.result.e_tau:.4g} | "
-                     f"{'yes' if reaches_every_target(r) else 'no'} |")
+                     f"{values}{'yes' if reaches_every_target(r) else 'no'} |")
     return "\n".join(lines)

@@ -259,7 +259,7 @@ def record_run(run_dir: Path, task: Task, grammar: Grammar, study: optuna.Study,
     run_dir.mkdir(parents=True, exist_ok=True)
     path = run_dir / RECORDING_NAME
     tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    rows = records(study, task.within_rating)
+    rows = records(study, task.within_rating, task.objectives)
     front = final_front(rows)
     opening = opening_design(front)
     window = Window.around([(r.result.e_x, r.result.e_tau) for r in front])

@@ -1,4 +1,9 @@
-"""Non-dominated sets and hypervolume for two minimised objectives (E_x [m], E_tau [N m])."""
+"""Non-dominated sets and the exact hypervolume for any number of minimised objectives.
+
+Two objectives (the paper's E_x [m], E_tau [N m]) take an O(n log n) sweep; more take a
+pairwise comparison (O(n^2 d): fronts here are hundreds of points) and the hypervolume a
+recursion over the last objective (slicing: exact, fine for the 3 to 5 objectives a task has).
+"""
 
 from __future__ import annotations
 
@@ -7,16 +12,35 @@ from typing import Sequence
 import numpy as np
 
 
-def non_dominated(points: Sequence[Sequence[float]]) -> list[int]:
-    """Indices of the points no other point dominates (both objectives minimised).
+def _as_points(points: Sequence[Sequence[float]], dims: int | None = None) -> np.ndarray:
+    pts = np.asarray(points, dtype=float)
+    if pts.size == 0:
+        return np.zeros((0, dims or 2))
+    return pts.reshape(len(pts), -1)
 
-    A point dominates another when it is no worse in both objectives and better in one. Of
+
+def non_dominated(points: Sequence[Sequence[float]]) -> list[int]:
+    """Indices of the points no other point dominates (every objective minimised).
+
+    A point dominates another when it is no worse in every objective and better in one. Of
     exact duplicates on the front all are kept: they are equally good designs.
-    O(n log n): sort by the first objective, sweep the second.
     """
-    pts = np.asarray(points, dtype=float).reshape(-1, 2)
+    pts = _as_points(points)
     if len(pts) == 0:
         return []
+    if pts.shape[1] == 2:
+        return _non_dominated_2d(pts)
+    keep = []
+    for i in range(len(pts)):
+        no_worse = np.all(pts <= pts[i], axis=1)
+        better = np.any(pts < pts[i], axis=1)
+        if not np.any(no_worse & better):
+            keep.append(i)
+    return keep
+
+
+def _non_dominated_2d(pts: np.ndarray) -> list[int]:
+    """Sort by the first objective, sweep the second: O(n log n)."""
     order = np.lexsort((pts[:, 1], pts[:, 0]))
     front: list[int] = []
     best_second = np.inf
@@ -36,16 +60,34 @@ def non_dominated(points: Sequence[Sequence[float]]) -> list[int]:
 
 
 def hypervolume(points: Sequence[Sequence[float]], reference: Sequence[float]) -> float:
-    """Area dominated by ``points`` and bounded by ``reference`` (points beyond it count nothing)."""
-    pts = np.asarray(points, dtype=float).reshape(-1, 2)
+    """Volume dominated by ``points`` and bounded by ``reference`` (points not strictly inside
+    it count nothing), in the product of the objectives' units."""
     ref = np.asarray(reference, dtype=float)
+    pts = _as_points(points, len(ref))
     pts = pts[np.all(pts < ref, axis=1)]
     if len(pts) == 0:
         return 0.0
-    front = pts[non_dominated(pts)]
-    front = front[np.argsort(front[:, 0])]
-    area, previous_second = 0.0, ref[1]
-    for first, second in front:
-        area += (ref[0] - first) * (previous_second - second)
-        previous_second = second
-    return float(area)
+    return float(_volume(pts[non_dominated(pts)], ref))
+
+
+def _volume(front: np.ndarray, ref: np.ndarray) -> float:
+    if front.shape[1] == 2:
+        front = front[np.argsort(front[:, 0], kind="stable")]
+        area, previous_second = 0.0, ref[1]
+        for first, second in front:
+            if second < previous_second:
+                area += (ref[0] - first) * (previous_second - second)
+                previous_second = second
+        return area
+    if front.shape[1] == 1:
+        return float(ref[0] - front[:, 0].min())
+    # Slices along the last objective: between consecutive values, the points at or below the
+    # slice dominate a (d-1)-dimensional set of constant volume.
+    last = np.unique(front[:, -1])
+    bounds = np.append(last, ref[-1])
+    total = 0.0
+    for k, z in enumerate(last):
+        below = front[front[:, -1] <= z, :-1]
+        below = below[non_dominated(below)]
+        total += _volume(below, ref[:-1]) * (bounds[k + 1] - z)
+    return total

@@ -6,6 +6,12 @@ overall front (:func:`final_front`) that reach every target within
 sum E_x), the least E_tau; when no design reaches every target, the least E_x. Ties go to the
 lower E_x, then the lower trial number.
 
+For other objective sets (``[objectives] minimise``, :func:`rule`): the same, with the least of
+the task's first objective other than ``position_error`` in place of E_tau, ties going to the
+task's objectives in its order (E_x among them where it is one), then the trial number; the
+fallback (no design reaches every target) is the least E_x, then the objectives in order.
+With the paper's two this is exactly the rule above.
+
 Every reader of the recommendation uses this module: ``pareto.json``'s ``recommended``,
 :meth:`configurator.Run.recommended`, the summary of ``configurator solve`` and the recording,
 which opens on this design.
@@ -17,18 +23,40 @@ from dataclasses import dataclass
 from typing import Sequence
 
 from ..evaluation._evaluate import REACHED
+from ..objectives._registry import DEFAULT_OBJECTIVES, MEASURES
 from ._records import TrialRecord, pareto_designs
 
-#: The rule in words (the module docstring), as the outputs state it.
-RULE = (f"the least E_tau among the front's designs that reach every target within {1000 * REACHED:g} mm "
-        "(the least E_x when none does)")
+
+def primary(objectives: Sequence[str]) -> str:
+    """The objective the recommendation minimises among the designs that reach every target:
+    the task's first one other than ``position_error``."""
+    return next(n for n in objectives if n != "position_error")
+
+
+def rule(objectives: Sequence[str] = DEFAULT_OBJECTIVES) -> str:
+    """The rule in words (the module docstring), as the outputs state it."""
+    label = MEASURES[primary(objectives)].label
+    return (f"the least {label} among the front's designs that reach every target within {1000 * REACHED:g} mm "
+            "(the least E_x when none does)")
+
+
+#: The rule for the paper's two objectives.
+RULE = rule()
+
+
+def _objectives(rows: Sequence[TrialRecord]) -> tuple[str, ...]:
+    return rows[0].objectives if rows else DEFAULT_OBJECTIVES
+
+
+def _by_error(r: TrialRecord) -> tuple:
+    return (r.result.e_x, *r.point, r.number)
 
 
 def final_front(rows: Sequence[TrialRecord]) -> list[TrialRecord]:
     """The overall non-dominated designs of ``pareto.json`` (``overall``: non-dominated across
-    joint counts), in order of E_x, then E_tau, then trial."""
+    joint counts), in order of E_x, then the task's objectives, then trial."""
     front = [r for r, overall in pareto_designs(rows) if overall]
-    return sorted(front, key=lambda r: (r.result.e_x, r.result.e_tau, r.number))
+    return sorted(front, key=_by_error)
 
 
 def targets_reached(record: TrialRecord) -> int:
@@ -45,8 +73,9 @@ def choose(front: Sequence[TrialRecord]) -> TrialRecord | None:
     """The recommended design of ``front`` (the overall front, :func:`final_front`); None for none."""
     reaching = [r for r in front if reaches_every_target(r)]
     if reaching:
-        return min(reaching, key=lambda r: (r.result.e_tau, r.result.e_x, r.number))
-    return min(front, key=lambda r: (r.result.e_x, r.result.e_tau, r.number), default=None)
+        first = primary(_objectives(reaching))
+        return min(reaching, key=lambda r: (r.value(first), *r.point, r.number))
+    return min(front, key=_by_error, default=None)
 
 
 @dataclass(frozen=True)
@@ -68,10 +97,12 @@ class Recommendation:
     worst_error: float
 
     def to_json(self) -> dict:
-        return {"trial": self.record.number, "joints": self.record.joints, "e_x": self.record.result.e_x,
-                "e_tau": self.record.result.e_tau, "targets_reached": self.reached, "targets": self.targets,
+        r = self.record
+        others = {MEASURES[n].key: r.value(n) for n in r.objectives if MEASURES[n].key not in ("e_x", "e_tau", "joints")}
+        return {"trial": r.number, "joints": r.joints, "e_x": r.result.e_x,
+                "e_tau": r.result.e_tau, **others, "targets_reached": self.reached, "targets": self.targets,
                 "worst_target": self.worst_target, "worst_error": self.worst_error, "reason": self.reason,
-                "rule": RULE}
+                "rule": rule(r.objectives)}
 
 
 def recommend(rows: Sequence[TrialRecord]) -> Recommendation | None:
@@ -86,7 +117,8 @@ def recommend(rows: Sequence[TrialRecord]) -> Recommendation | None:
     mm = f"{1000 * REACHED:g} mm"
     if reaching:
         others = len(reaching) - 1
-        reason = (f"it reaches every target within {mm} and has the least E_tau of the "
+        label = MEASURES[primary(chosen.objectives)].label
+        reason = (f"it reaches every target within {mm} and has the least {label} of the "
                   f"{len(reaching)} front designs that do" if others else
                   f"it is the only front design that reaches every target within {mm}")
     else:

@@ -19,6 +19,7 @@ import optuna
 from grammar import Grammar, expand_xacro, xacro_document
 
 from ..evaluation._candidate import build
+from ..objectives._registry import CATALOG_MEASURES, LIMITS, MEASURES, Scored, needs_catalog, parts_of
 from ._records import TrialRecord, pareto_designs, record_of, records  # noqa: F401 (re-exported)
 from ..task._task import Task
 from .._files import PARETO_NAME, PLOT_NAME, TRIALS_NAME
@@ -32,20 +33,26 @@ def write_atomic(path: Path, text: str) -> None:
 
 
 def trials_csv(rows: list[TrialRecord]) -> str:
+    """One row a trial; the catalog measures the task uses (mass, price) follow E_tau and each
+    limit's excess (``excess_<limit>``) follows the clearance, when the task has them."""
     names = sorted({k for r in rows for k in r.params})
+    measured = [k for k in CATALOG_MEASURES if any(k in r.measures for r in rows)]
+    limits = [k for k in LIMITS if any(k in r.excess for r in rows)]
     buffer = io.StringIO()
     writer = csv.writer(buffer, lineterminator="\n")
-    writer.writerow(["number", "state", "joints", "e_x", "e_tau", "feasible", "violation", "within_rating", "reason",
-                     "clearance", *[f"param_{k}" for k in names]])
+    writer.writerow(["number", "state", "joints", "e_x", "e_tau", *measured, "feasible", "violation", "within_rating",
+                     "reason", "clearance", *[f"excess_{k}" for k in limits], *[f"param_{k}" for k in names]])
     for r in rows:
         res = r.result
         writer.writerow([
             r.number, r.state, r.joints if r.joints is not None else "",
             "" if res is None else repr(res.e_x), "" if res is None else repr(res.e_tau),
+            *[repr(r.measures[k]) if k in r.measures else "" for k in measured],
             r.feasible, "" if res is None else repr(res.violation),
             "" if res is None or not res.targets else res.within_rating,
             "" if res is None else res.reason,
             "" if res is None or res.clearance != res.clearance else repr(res.clearance),  # NaN: no IK
+            *[repr(r.excess[k]) if k in r.excess else "" for k in limits],
             *[r.params.get(k, "") for k in names],
         ])
     return buffer.getvalue()
@@ -81,12 +88,15 @@ def pareto_json(run_dir: Path, task: Task, grammar: Grammar, rows: list[TrialRec
             "joints": record.joints,
             "e_x": res.e_x,
             "e_tau": res.e_tau,
+            **_catalog_measures(task, grammar, record),
             "overall": overall,
             "within_rating": res.within_rating,
             "targets_reached": targets_reached(record),  # each target's own error below REACHED (1 mm)
             **_collision_json(task, grammar, record),
             **_design_files(run_dir, task, grammar, record),
             "design": record.design.to_json(),
+            "parts": [{"kind": kind, "part": part, "count": count}
+                      for (kind, part), count in parts_of(grammar, record.design).items()],
             "targets": [
                 {"position": list(t.position), "reached": list(t.reached), "error": t.error,
                  "q": dict(zip(names, t.q)), "torque": dict(zip(names, t.torque))}
@@ -94,10 +104,18 @@ def pareto_json(run_dir: Path, task: Task, grammar: Grammar, rows: list[TrialRec
             ],
         })
     recommended = recommend(rows)
-    return {"task": task.name, "catalog": str(grammar.catalog.path), "trials": len(rows),
+    priced = {"currency": grammar.catalog.currency} if grammar.catalog.currency else {}
+    return {"task": task.name, "catalog": str(grammar.catalog.path), **priced, "trials": len(rows),
             "joint_overlap": float(grammar.catalog.joint_overlap), "environment": _environment_json(task),
             "recommended": None if recommended is None else recommended.to_json(),
             "designs": designs}
+
+
+def _catalog_measures(task: Task, grammar: Grammar, record: TrialRecord) -> dict[str, float]:
+    """The catalog's measures (mass [kg], price) of a design when the task's objectives or limits
+    use them, under their registry keys."""
+    scored = Scored(record.design, record.result, grammar, stored=record.measures)
+    return {MEASURES[k].key: MEASURES[k].of_candidate(scored) for k in needs_catalog(task.objectives, task.bounds)}
 
 
 def _collision_json(task: Task, grammar: Grammar, record: TrialRecord) -> dict[str, Any]:
@@ -122,7 +140,7 @@ def write_outputs(run_dir: Path, task: Task, grammar: Grammar, study: optuna.Stu
     """Write every output of a run from its study; returns the pareto.json content."""
     from ._plot import pareto_plot
 
-    rows = records(study, task.within_rating)
+    rows = records(study, task.within_rating, task.objectives)
     run_dir.mkdir(parents=True, exist_ok=True)
     write_atomic(run_dir / TRIALS_NAME, trials_csv(rows))
     front = pareto_json(run_dir, task, grammar, rows)

@@ -7,3 +7,6 @@ ATTR_DESIGN, ATTR_RESULT, ATTR_EVAL_SECONDS, ATTR_PROPOSAL = "design", "result",
 #: the project's sampler counts such trials among the bad ones only (search/_sampler.py).
 ATTR_DUPLICATE = "duplicate"
 ATTR_TARGET = "target_"  #: prefix of the per-target attributes: target_1, target_2, ...
+#: The catalog's measures of a trial's design (mass [kg], price) when the task's objectives or
+#: limits use them (objectives._registry.CATALOG_MEASURES), so the outputs need no catalog to read them.
+ATTR_MEASURES = "measures"

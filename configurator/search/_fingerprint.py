@@ -38,11 +38,15 @@ SPACE_VERSION = 4
 #: Task fields that do not change a trial's result (how long and with which randomness to search).
 NOT_RESULTS = frozenset({"name", "path", "catalog_path", "trials", "seed", "sampler",
                          "document"})  # the tables as read: their content is in the other fields
+#: Task fields added after studies existed: hashed only when not at their default, so a study made
+#: before them (with the default's results) still resumes.
+ADDED_LATER = frozenset({"objectives", "limits"})
 #: Study system attribute holding the fingerprint.
 ATTR_FINGERPRINT = "configurator:fingerprint"
 #: What the task file calls a Task field, for messages.
 _FILE_NAMES = {"base_ranges": "[base]", "joints": "[search] joints", "within_rating": "[search] within_rating",
-               "payload": "[payload]", "targets": "[[targets]]"}
+               "payload": "[payload]", "targets": "[[targets]]",
+               "objectives": "[objectives]", "limits": "[limits]"}
 
 
 class FingerprintMismatch(ConfiguratorError):
@@ -86,7 +90,8 @@ def catalog_content(path: Path) -> dict[str, Any]:
 
 def run_fingerprint(task: Task) -> dict[str, Any]:
     """The fingerprint of a task's run: a digest per task field, the catalog's, and the space version."""
-    fields = {f.name: _digest(getattr(task, f.name)) for f in dataclasses.fields(task) if f.name not in NOT_RESULTS}
+    fields = {f.name: _digest(getattr(task, f.name)) for f in dataclasses.fields(task)
+              if f.name not in NOT_RESULTS and not (f.name in ADDED_LATER and getattr(task, f.name) == f.default)}
     return {"task": fields, "catalog": _digest(catalog_content(task.catalog_path)),
             "space": SPACE_VERSION}
 

@@ -1,8 +1,10 @@
 """The outer loop: multi-objective TPE over the grammar, one Optuna study per run folder.
 
-Objectives (E_x [m], E_tau [N m]), both minimised; the overlap violation (and, when the task
-asks, the rated-torque excess) are Optuna constraints, so overlapping designs are infeasible
-and never reach the IK. A design already evaluated in this study is not evaluated again.
+Objectives: the task's (``task.objectives``, read from the registry of
+:mod:`configurator.objectives._registry`; by default E_x [m] and E_tau [N m]), all minimised;
+the overlap violation (and, when the task asks, the rated-torque excess, and each of the task's
+``[limits]`` as its excess) are Optuna constraints, so overlapping designs are infeasible and
+never reach the IK. A design already evaluated in this study is not evaluated again.
 """
 
 from __future__ import annotations
@@ -17,11 +19,13 @@ from grammar import Grammar
 
 from ..evaluation._candidate import CandidateResult, evaluate_design, refine_design
 from ..evaluation._design import Design
+from ..objectives._registry import LIMITS, MEASURES, Scored, needs_catalog
 from ._space import DesignSpace
 from ..task._task import SAMPLERS as TASK_SAMPLERS
 from ..task._task import Task
 # The user attributes each trial carries (read back by results and recording: imported from here).
-from ._attrs import ATTR_DESIGN, ATTR_DUPLICATE, ATTR_EVAL_SECONDS, ATTR_PROPOSAL, ATTR_RESULT, ATTR_TARGET  # noqa: F401
+from ._attrs import (ATTR_DESIGN, ATTR_DUPLICATE, ATTR_EVAL_SECONDS, ATTR_MEASURES, ATTR_PROPOSAL,  # noqa: F401
+                     ATTR_RESULT, ATTR_TARGET)
 
 #: "tpe" the project's search (TPE over the grammar with fits reused, CasADi refining base and
 #: lengths, one storage write a trial); "tpe-plain" the search before issue 12 (multivariate
@@ -87,7 +91,7 @@ class Objective:
         # torque weight) often end at one design (on lighting, 1307 designs in 2400 trials).
         self.evaluated = {design.key(): (design, result) for design, result in self.cache.values()}
 
-    def __call__(self, trial: optuna.Trial) -> tuple[float, float]:
+    def __call__(self, trial: optuna.Trial) -> tuple[float, ...]:
         design, weight = self.space.suggest(trial)
         started = time.perf_counter()
         key = design.key() if weight is None else f"{design.key()}|{weight:.3g}"
@@ -110,10 +114,18 @@ class Objective:
         trial.set_user_attr(ATTR_EVAL_SECONDS, time.perf_counter() - started)
         if not result.ok:
             raise CandidateFailed(result.reason)
+        scored = Scored(design, result, self.grammar)
+        stored = {key: scored.catalog_sum(key) for key in needs_catalog(self.task.objectives, self.task.bounds)}
+        if stored:
+            trial.set_user_attr(ATTR_MEASURES, stored)
+            scored = Scored(design, result, stored=stored)
         trial.set_constraint("overlap", result.violation)
         if self.task.within_rating:
             trial.set_constraint("rating", result.rating_excess)
-        return result.e_x, result.e_tau
+        for name, bound in self.task.limits:
+            limit = LIMITS[name]
+            trial.set_constraint(name, limit.excess(MEASURES[limit.measure].of_candidate(scored), bound))
+        return tuple(MEASURES[name].of_candidate(scored) for name in self.task.objectives)
 
 
 def known_results(study: optuna.Study) -> dict[str, tuple[Design, CandidateResult]]:

@@ -28,6 +28,7 @@ import numpy as np
 import optuna
 
 from .._errors import ConfiguratorError, RunFailed
+from ..objectives._registry import DEFAULT_OBJECTIVES, metric_names
 from ..task._task import Task
 from ._fingerprint import ATTR_FINGERPRINT, FingerprintMismatch, changes, check_fingerprint, run_fingerprint
 from ._optuna import study_id, trial_id
@@ -40,8 +41,9 @@ SEED_LIMIT = 2**32
 #: Study system attribute: how many processes have ever run trials of this study.
 ATTR_PROCESSES = "configurator:processes"
 
-#: The objectives' names, as optuna-dashboard shows them (``Study.set_metric_names``).
-METRIC_NAMES = ("E_x [m]", "E_tau [N m]")
+#: The default objectives' names, as optuna-dashboard shows them (``Study.set_metric_names``;
+#: a task's own from ``objectives._registry.metric_names``).
+METRIC_NAMES = tuple(metric_names(DEFAULT_OBJECTIVES))
 
 Callback = Callable[[optuna.Study, optuna.trial.FrozenTrial], None]
 StopFlag = Callable[[], bool]
@@ -71,11 +73,11 @@ def create_study(task: Task, storage: optuna.storages.BaseStorage,
         return optuna.load_study(study_name=task.name, storage=storage, sampler=sampler)
     except KeyError:
         pass
-    study = optuna.create_study(study_name=task.name, storage=storage, directions=["minimize", "minimize"],
+    study = optuna.create_study(study_name=task.name, storage=storage, directions=["minimize"] * len(task.objectives),
                                 sampler=sampler, load_if_exists=True)
     with warnings.catch_warnings():  # named for optuna-dashboard, which shows "0" and "1" otherwise
         warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
-        study.set_metric_names(list(METRIC_NAMES))
+        study.set_metric_names(metric_names(task.objectives))
     return study
 
 

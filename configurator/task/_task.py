@@ -16,6 +16,7 @@ from grammar import AT_BASE, SURFACE, Environment, Obstacle, Table, load_toml, r
 from grammar._spatial import homogeneous
 
 from .._errors import TaskError
+from ..objectives._registry import DEFAULT_OBJECTIVES, LIMITS, OBJECTIVE_NAMES
 from ._samplers import SAMPLERS  # the one tuple (cf.SAMPLERS); the command line's help reads it too
 from ._target import Target
 
@@ -47,6 +48,9 @@ class Task:
         targets: the end-effector targets.
         document: the task's tables as read or given (before validation turned them into fields).
         environment: the mounting surface and the obstacles around the robot.
+        objectives: what the search minimises (``[objectives] minimise``, names of
+            :data:`~configurator.objectives._registry.MEASURES`); the paper's two by default.
+        limits: ``[limits]`` as (name, bound) pairs in file order (names of ``LIMITS``).
     """
 
     name: str
@@ -62,6 +66,19 @@ class Task:
     sampler: str = "tpe"
     document: dict[str, Any] | None = None  #: the tables as read (for a copy of the task)
     environment: Environment = Environment()
+    objectives: tuple[str, ...] = DEFAULT_OBJECTIVES
+    limits: tuple[tuple[str, float], ...] = ()
+
+    @property
+    def bounds(self) -> dict[str, float]:
+        """The limits as a dict, name -> bound."""
+        return dict(self.limits)
+
+    @property
+    def one_front(self) -> bool:
+        """Whether the front is one front across joint counts (``joints`` is an objective);
+        else one front per joint count, as the paper's."""
+        return "joints" in self.objectives
 
     def with_overrides(self, **overrides: Any) -> "Task":
         """This task with ``trials``, ``seed``, ``joints`` or ``sampler`` replaced, validated."""
@@ -93,7 +110,8 @@ def task_from_dict(data: dict[str, Any], *, source: str | Path = "<task>", relat
     if relative_to is None:
         relative_to = path.parent if path.suffix == ".toml" else Path.cwd()
     root = Table(data, str(source), "", TaskError)
-    root.allow_only(("name", "catalog", "description", "base", "search", "payload", "targets", "environment"))
+    root.allow_only(("name", "catalog", "description", "base", "search", "payload", "targets", "environment",
+                     "objectives", "limits"))
     name = root.string("name")
     if "/" in name or name.startswith("."):
         raise root.fail("name", f"must be a plain folder name (no '/', not starting with '.'), got {name!r}")
@@ -138,8 +156,56 @@ def task_from_dict(data: dict[str, Any], *, source: str | Path = "<task>", relat
         raise root.fail("targets", f"at most {MAX_TARGETS} [[targets]] entries (each is IK work in every trial), "
                                    f"got {len(targets)}")
     environment = _environment(root, base_ranges, targets)
+    objectives = _objectives(root)
+    limits = _limits(root, objectives, catalog_path)
     return Task(name, path, catalog_path, base_ranges, joint_counts, trials, seed, payload, within_rating, targets,
-                sampler, data, environment)
+                sampler, data, environment, objectives, limits)
+
+
+def _objectives(root: Table) -> tuple[str, ...]:
+    """``[objectives] minimise``: at least two names of the registry, each once."""
+    if not root.has("objectives"):
+        return DEFAULT_OBJECTIVES
+    table = root.table("objectives")
+    table.allow_only(("minimise",))
+    names = table.require("minimise")
+    allowed = ", ".join(OBJECTIVE_NAMES)
+    if not isinstance(names, list) or len(names) < 2 or not all(isinstance(n, str) for n in names):
+        raise table.fail("minimise", f"must list at least two objectives of {allowed}, got {names!r}")
+    for n in names:
+        if n not in OBJECTIVE_NAMES:
+            raise table.fail("minimise", f"{n!r} is not an objective; choose from {allowed}")
+    if len(set(names)) != len(names):
+        raise table.fail("minimise", f"each objective at most once, got {names!r}")
+    return tuple(names)
+
+
+def _limits(root: Table, objectives: tuple[str, ...], catalog_path: Path) -> tuple[tuple[str, float], ...]:
+    """``[limits]``: bounds from the registry's ``LIMITS``; ``position_error`` must be an objective
+    or bounded (``max_position_error``), and price needs a catalog that prices every part."""
+    limits: list[tuple[str, float]] = []
+    table = root.table("limits", default={})
+    if root.has("limits"):
+        table.allow_only(tuple(LIMITS))
+        for name in table.data:
+            if name == "max_joints":
+                bound = float(table.integer(name, low=1))
+            else:  # a max_ bound of 0 leaves nothing feasible; a clearance of 0 m is "no contact"
+                bound = table.number(name, low=0.0, low_open=LIMITS[name].upper)
+            limits.append((name, bound))
+    names = {n for n, _ in limits}
+    if "position_error" not in objectives and "max_position_error" not in names:
+        raise root.fail("objectives", "minimise must include position_error, or [limits] must bound it with "
+                                      "max_position_error [m]: otherwise reaching the targets means nothing")
+    if "price" in objectives or "max_price" in names:
+        from grammar import load_catalog
+
+        unpriced = load_catalog(catalog_path).unpriced()
+        if unpriced:
+            key = "limits" if "price" not in objectives else "objectives"
+            raise root.fail(key, f"price needs a price on every part of {catalog_path.name}; unpriced: "
+                                 f"{', '.join(unpriced)}")
+    return tuple(limits)
 
 
 def _environment(root: Table, base_ranges: tuple[tuple[float, float], ...], targets: tuple[Target, ...]) -> Environment:

@@ -4,7 +4,9 @@ coal only: none of the project's kinematics, torque or overlap code is used here
 Per design and target posture ``q``: ``q`` within the URDF's joint limits; the end effector's
 position (pinocchio forward kinematics of the ``end_effector`` frame) against ``reached``; its
 distance to ``position`` against ``error``; ``computeGeneralizedGravity`` against ``torque``; the
-sums against ``e_x`` and ``e_tau``; ``|tau| <= effort`` (the URDF's rated torque) against
+sums against ``e_x`` and ``e_tau`` (and every other measure of the objective registry the design
+reports: the mass from the URDF's inertials less the payload, the price from the parts list and
+the catalog copy, the parts list itself against the URDF, each of the task copy's limits); ``|tau| <= effort`` (the URDF's rated torque) against
 ``within_rating``; and the collision pairs (:mod:`._urdf_parts`) and the environment written in
 ``pareto.json`` with coal's signed distances: no pair may penetrate beyond its allowance, and the
 least distance plus allowance over all postures must equal the reported ``clearance``.
@@ -24,6 +26,8 @@ import numpy as np
 
 from .._errors import ConfiguratorError
 from .._files import PARETO_NAME
+from ..objectives._registry import LIMITS, MEASURES, Derived
+from ._copies import RunCopies, parts_problems, run_copies, urdf_payload
 from ._urdf_parts import PartTree, part_tree
 
 TOLERANCE = 1e-6  #: [m], [N m], [rad]: the largest disagreement that passes
@@ -66,11 +70,42 @@ class _Environment:
         self.surface = None if surface_z is None else coal.Halfspace(np.array([0.0, 0.0, 1.0]), float(surface_z))
 
 
-def verify_design(run_dir: Path, design: dict[str, Any], joint_overlap: float, environment: dict[str, Any]) -> DesignCheck:
+def _objective_problems(design: dict[str, Any], derived: Derived, run: RunCopies) -> list[str]:
+    """Every measure of the registry pareto.json reports for the design, against its value re-derived
+    from the URDF (``Measure.of_urdf``); every limit of the task copy, against the re-derived value."""
+    out = []
+    for m in MEASURES.values():
+        if m.key in ("clearance", "joints") or not isinstance(design.get(m.key), (int, float)):
+            continue  # the clearance has its own check below, the joint count its own
+        value = m.of_urdf(derived)
+        if not abs(value - design[m.key]) <= TOLERANCE:
+            unit = f" {m.unit}" if m.unit else ""
+            out.append(f"{m.key} {design[m.key]:.9g}{unit} reported, {value:.9g}{unit} from the URDF")
+    if derived.joints != design.get("joints", derived.joints):
+        out.append(f"joints {design['joints']} reported, the URDF has {derived.joints} revolute joints")
+    for name, bound in run.limits:
+        limit = LIMITS[name]
+        excess = limit.excess(MEASURES[limit.measure].of_urdf(derived), bound)
+        if excess > TOLERANCE:
+            out.append(f"[limits] {name} = {bound:g}, but the URDF's design is {excess:.6g} beyond it")
+    return out
+
+
+def _price(run: RunCopies, design: dict[str, Any], problems: list[str]) -> float:
+    """The price of the design's parts list from the run's catalog copy (NaN without a list or prices)."""
+    parts = design.get("parts")
+    if parts is None or run.catalog is None:
+        return math.nan
+    return run.price(parts, problems)
+
+
+def verify_design(run_dir: Path, design: dict[str, Any], joint_overlap: float, environment: dict[str, Any],
+                  run: "RunCopies | None" = None) -> DesignCheck:
     """Check one design of ``pareto.json`` against its URDF (see the module docstring)."""
     import coal
     import pinocchio as pin
 
+    run = run if run is not None else run_copies(run_dir)
     urdf = run_dir / design["urdf"]
     model = pin.buildModelFromUrdf(str(urdf))
     geom = pin.buildGeomFromUrdf(model, str(urdf), pin.GeometryType.COLLISION)
@@ -135,10 +170,15 @@ def verify_design(run_dir: Path, design: dict[str, Any], joint_overlap: float, e
                 problems.append(f"{where}: {what} collide, {1000 * -value:.3f} mm beyond the allowance")
         clearance = min([clearance] + [v for v, _ in values])
 
-    if abs(e_x - design["e_x"]) > TOLERANCE:
-        problems.append(f"e_x {design['e_x']:.9g} m reported, {e_x:.9g} m from the URDF")
-    if abs(e_tau - design["e_tau"]) > TOLERANCE:
-        problems.append(f"e_tau {design['e_tau']:.9g} N m reported, {e_tau:.9g} N m from the URDF")
+    worst_error = max((float(np.linalg.norm(np.array(t["reached"]) - np.array(t["position"])))
+                       for t in design["targets"]), default=math.nan)
+    revolute = sum(1 for j in model.joints[1:] if j.shortname().startswith("JointModelR"))
+    payload = urdf_payload(urdf) if run.payload is None else float(run.payload)
+    if "parts" in design:
+        problems += parts_problems(urdf, design["parts"], run.catalog)
+    derived = Derived(e_x, e_tau, float(sum(inertia.mass for inertia in model.inertias)) - payload, revolute,
+                      _price(run, design, problems), clearance, worst_error)
+    problems += _objective_problems(design, derived, run)
     if design["within_rating"] and worst_rating > TOLERANCE:
         problems.append(f"within_rating reported, but |tau| exceeds the URDF effort by {worst_rating:.6g} N m")
     if not design["within_rating"] and worst_rating < -TOLERANCE:
@@ -164,10 +204,11 @@ def verify_run(run_dir: str | Path) -> list[DesignCheck]:
         raise ConfiguratorError(f"{path}: designs: must be a list of designs")
     overlap = float(front.get("joint_overlap", 0.0))
     environment = front.get("environment") or {}
+    run = run_copies(run_dir)
     out = []
     for design in front["designs"]:
         try:
-            out.append(verify_design(run_dir, design, overlap, environment))
+            out.append(verify_design(run_dir, design, overlap, environment, run))
         except (KeyError, TypeError, ValueError, OSError, RuntimeError) as exc:
             out.append(DesignCheck(int(design.get("trial", -1)), 0, (f"cannot be checked: {type(exc).__name__}: {exc}",),
                                    math.nan))

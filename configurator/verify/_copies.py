@@ -1,0 +1,102 @@
+"""What ``configurator verify`` reads of a run besides pareto.json and the URDFs: the run's copies
+of its task (``task.json``: payload, objectives, limits) and catalog (``catalog.toml``: prices,
+the parts each connection uses), and the check of a design's parts list against its URDF.
+
+Without the copies (a folder written before them) the payload is the URDF's ``payload`` link and
+price and limits are not checked.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import xml.etree.ElementTree as ET
+from collections import Counter
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+#: The generator's first comment in a URDF: the catalog, the base mount and the connections.
+_HEADER = re.compile(r"configurator assembly from catalog (\S+): base (\S+); links ([^;]*); lengths")
+
+
+@dataclass(frozen=True)
+class RunCopies:
+    """payload [kg]; limits (name, bound); catalog: the grammar Catalog of the copy, or None."""
+
+    payload: float | None
+    limits: tuple[tuple[str, float], ...]
+    catalog: Any
+
+    def price(self, parts: list[dict[str, Any]], problems: list[str]) -> float:
+        """The parts list priced from the catalog copy; NaN (and a problem) for a part it lacks."""
+        lookup = {"module": self.catalog.module, "attachment": self.catalog.attachment,
+                  "base_mount": self.catalog.base_mount}
+        total = 0.0
+        for entry in parts:
+            try:
+                price = lookup[entry["kind"]](entry["part"]).price
+            except (KeyError, ValueError):
+                problems.append(f"parts: {entry.get('kind')} {entry.get('part')!r} is not in the catalog copy")
+                return math.nan
+            if price is None:
+                return math.nan
+            total += int(entry["count"]) * price
+        return total
+
+
+def run_copies(run_dir: Path) -> RunCopies:
+    """The run folder's task and catalog copies as verify needs them."""
+    from ..results._task_copy import CATALOG_COPY, read_task_copy
+
+    if not (run_dir / "task.json").is_file() or not (run_dir / CATALOG_COPY).is_file():
+        return RunCopies(None, (), None)
+    from grammar import load_catalog
+
+    task, _ = read_task_copy(run_dir)
+    return RunCopies(task.payload, task.limits, load_catalog(run_dir / CATALOG_COPY))
+
+
+def urdf_payload(urdf: Path) -> float:
+    """[kg] the mass of the URDF's ``payload`` link (0 without one)."""
+    for link in ET.parse(urdf).getroot().findall("link"):
+        mass = link.find("inertial/mass")
+        if link.get("name") == "payload" and mass is not None:
+            return float(mass.get("value"))
+    return 0.0
+
+
+def parts_problems(urdf: Path, parts: list[dict[str, Any]], catalog: Any) -> list[str]:
+    """The parts list against the URDF: its header names the base mount and each connection, the
+    catalog copy says which attachment and module each brings; the revolute joints count the
+    modules and the ``attachment_<k>`` links the attachments."""
+    text = urdf.read_text()
+    root = ET.fromstring(text)
+    listed = Counter({(p["kind"], p["part"]): int(p["count"]) for p in parts})
+    problems = []
+    revolute = sum(1 for j in root.findall("joint") if j.get("type") in ("revolute", "continuous"))
+    attachments = sum(1 for link in root.findall("link") if re.fullmatch(r"attachment_\d+", link.get("name", "")))
+    for kind, found in (("module", revolute), ("attachment", attachments), ("base_mount", 1)):
+        count = sum(n for (k, _), n in listed.items() if k == kind)
+        if count != found:
+            problems.append(f"parts: {count} {kind} entries listed, the URDF has {found}")
+    header = _HEADER.search(text)
+    if catalog is None or header is None:
+        return problems
+    base = catalog.base_mount(header.group(2))
+    expected = Counter({("base_mount", base.id): 1, ("module", base.module): 1})
+    for link in header.group(3).split(", "):
+        if "@" in link:  # the last link: "<attachment>@<mount>", the tool on its face
+            expected[("attachment", link.split("@")[0])] += 1
+            continue
+        try:
+            connection = catalog.connection(link)
+        except (KeyError, ValueError):
+            problems.append(f"parts: the URDF's connection {link!r} is not in the catalog copy")
+            return problems
+        expected[("attachment", connection.attachment)] += 1
+        expected[("module", connection.next_module)] += 1
+    if expected != listed:
+        problems.append(f"parts: listed {dict(listed)}, the URDF is built of {dict(expected)}")
+    return problems
+
