@@ -41,4 +41,22 @@ def catalog_summary(catalog: Catalog, max_joints: int = 4) -> str:
             lines.append(f"  {n} {label}: continuous ({count} discrete skeletons, each with continuous link lengths)")
         else:
             lines.append(f"  {n} {label}: {count}")
+    lines += _prices(grammar, max_joints)
     return "\n".join(lines)
+
+
+def _prices(grammar: Grammar, max_joints: int) -> list[str]:
+    """The cheapest and dearest robot per joint count, or which parts lack a price."""
+    from ..objectives._registry import price_range
+
+    catalog = grammar.catalog
+    unpriced = catalog.unpriced()
+    if len(unpriced) == len(catalog.modules) + len(catalog.attachments) + len(catalog.base_mounts):
+        return ["prices: none (price and max_price need a price on every part)"]
+    if unpriced:
+        return [f"prices: {len(unpriced)} parts unpriced, so price cannot be minimised or limited: {', '.join(unpriced)}"]
+    lines = [f"prices [{catalog.currency}], cheapest .. dearest robot:"]
+    for n in range(1, max_joints + 1):
+        low, high = price_range(grammar, n)
+        lines.append(f"  {n} {'joint' if n == 1 else 'joints'}: {low:.10g} .. {high:.10g}")
+    return lines

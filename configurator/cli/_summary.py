@@ -80,8 +80,10 @@ def summary(run: "cf.Run") -> None:
           f"{_length(chosen.worst_error)}), E_tau {r.result.e_tau:.3g} N m")
     by_number = {t.number: t for t in trials}
     extra = [MEASURES[n] for n in run.task.objectives if n not in ("position_error", "torque", "joints")]
+    currency = _currency(run.path / PARETO_NAME)
+    units = {m.name: currency if m.name == "price" else m.unit for m in extra}
     if extra:
-        print("  also:         " + ", ".join(f"{m.label} {r.value(m.name):.4g}{' ' + m.unit if m.unit else ''}"
+        print("  also:         " + ", ".join(f"{m.label} {r.value(m.name):.4g}{' ' + units[m.name] if units[m.name] else ''}"
                                             for m in extra))
     print(f"  why:          {chosen.reason}")
     print(f"  the rule:     {rule(run.task.objectives)}")
@@ -94,7 +96,7 @@ def summary(run: "cf.Run") -> None:
     shown = _spread(len(front), SUMMARY_LINES)
     what = "" if len(shown) == len(front) else f", {len(shown)} of {len(front)} spread along it"
     print(f"{per_count[0].upper()}{per_count[1:]} (by joints, then E_x{what}):")
-    heads = "".join(f"  {m.heading:>11}" for m in extra)
+    heads = "".join(f"  {m.label + (f' [{units[m.name]}]' if units[m.name] else ''):>11}" for m in extra)
     print(f"  {'trial':>6}  {'joints':>6}  {'E_x':>10}  {'E_tau [N m]':>11}{heads}  within {mm}")
     for i in shown:
         d = front[i]
@@ -112,6 +114,16 @@ def summary(run: "cf.Run") -> None:
     print(f"  configurator verify {shlex.quote(here)}   re-derive the front from the URDFs (pinocchio, coal)")
     print(f"  configurator report {shlex.quote(here)}   write the outputs again from the study")
     print(f"  {shown_path(run.path / PLOT_NAME)} is the front per joint count, {shown_path(run.path / PARETO_NAME)} every design")
+
+
+def _currency(pareto: Path) -> str:
+    """The catalog's currency as pareto.json states it ("" without one)."""
+    import json
+
+    try:
+        return str(json.loads(pareto.read_text()).get("currency", ""))
+    except (OSError, ValueError):
+        return ""
 
 
 def task_warnings(task: "cf.Task") -> list[str]:

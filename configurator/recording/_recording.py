@@ -33,7 +33,8 @@ from ..results._records import TrialRecord, records
 from ..task._task import Task
 from .._files import RECORDING_NAME
 from . import _layout as L
-from ._documents import OPENING_RULE, candidate_summary, run_summary
+from ..results._recommend import rule
+from ._documents import candidate_summary, run_summary
 from ._static import SURFACE_NAME, log_static, surface_at_base, surface_extent
 from ._front import LABEL_OFFSET, RunningFront, Window, final_front, opening_design, reference_point, staircase
 from ._spawn import spawn_or_warn
@@ -229,7 +230,7 @@ class Recorder:
             1, len(strips["strips"]), per_row={"draw_order": 0.5}, **strips)
         for k, record in enumerate(front, start=1):
             self.add_step(k, record)
-        self.add_step(len(front) + 1, opening_design(front), f"**The opening design**: {OPENING_RULE}.\n\n")
+        self.add_step(len(front) + 1, opening_design(front), f"**The opening design**: {rule(self.task.objectives)}.\n\n")
 
 
 def recording_id(task: Task) -> str:

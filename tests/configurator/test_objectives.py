@@ -202,3 +202,17 @@ def test_joints_as_an_objective_gives_one_front_across_joint_counts(tmp_path: Pa
     # The brute-force front over both joint counts, as a set of points (a design drawn twice is one).
     expected = {tuple(points[i]) for i in _brute_front(points)}
     assert {(d["e_x"], d["e_tau"], float(d["joints"])) for d in designs} == expected
+
+
+def test_catalog_check_price_range_equals_every_derivation_priced(capsys: pytest.CaptureFixture) -> None:
+    from configurator.objectives._registry import parts_price, price_range
+
+    grammar = Grammar(load_catalog(PRICED))
+    for joints in (1, 2):
+        prices = [parts_price(grammar.catalog, parts_of(grammar, Design(d, (0.0, 0.0, 0.0))))
+                  for d in grammar.enumerate(joints)]
+        assert price_range(grammar, joints) == (min(prices), max(prices))
+    assert main(["catalog", "check", str(PRICED), "--joints", "2"]) == 0
+    out = capsys.readouterr().out
+    low, high = price_range(grammar, 2)
+    assert "prices [EUR], cheapest .. dearest robot:" in out and f"2 joints: {low:.10g} .. {high:.10g}" in out
