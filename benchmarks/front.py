@@ -34,6 +34,14 @@ must stay fixed while the search changes, so that the target does not move with 
     python benchmarks/front.py [--quick] [--trials 300,1000] [--cpu 30] [--seeds 10,11,12] [--out runs/front]
     python benchmarks/front.py --reuse --rerun tpe   # the default's runs again, the others read back
 
+``--three-objectives``: lighting with three objectives (E_x, E_tau, price, on the catalog with
+EXAMPLE prices), each of ``THREE_SAMPLERS`` at equal trials (``--trials``, default 300) on
+``--seeds``; a front's quality is its exact 3-d hypervolume over that of the non-dominated union
+of every run (no stored reference: the union is the best known front of this run), objectives
+divided by the union's nadir x 1.1 (at least ``FLOOR``, price at least 1). The last line,
+
+    front3: default D nsga2-refine N random-refine R (default/nsga2-refine X, default/random-refine Y)
+
 ``--quick``: lighting and general_target3, seeds 10-12, 100 trials, 5 CPU s. The last line,
 
     front: default D nsga2-refine N random-refine R tpe-plain T nsga2 G random A
@@ -249,9 +257,51 @@ def first_scara(seed: int, out: Path) -> int | None:
     return found[0] if found else None
 
 
+#: The searches of the three-objective comparison: the default and the baselines with its refinement.
+THREE_SAMPLERS = ("tpe", "nsga2-refine", "random-refine")
+
+
+def three_objectives(seeds: list[int], trials: int, out: Path, samplers: tuple[str, ...] = THREE_SAMPLERS) -> dict:
+    """The default search against NSGA-II and random on lighting with (E_x, E_tau, price): each
+    run's hypervolume over that of the union of all runs' fronts, per sampler and seed."""
+    task = cf.load_task(ROOT / "examples" / "lighting_budget.toml")
+    task = cf.Task.from_dict({**task.document, "objectives": {"minimise": ["position_error", "torque", "price"]}},
+                             source=task.path)
+    fronts = {}
+    for seed in seeds:
+        for sampler in samplers:
+            folder = out / f"three_{seed}_{sampler}"
+            shutil.rmtree(folder, ignore_errors=True)
+            run = cf.solve(task, trials=trials, seed=seed, sampler=sampler, out=folder, write=False, recording=False)
+            points = [r.point for r in run.trials() if r.feasible]
+            fronts[seed, sampler] = [points[i] for i in cf.non_dominated(points)] if points else []
+            print(f"  three objectives seed {seed} {sampler:<13} {len(fronts[seed, sampler]):4d} front designs", flush=True)
+    union = [p for f in fronts.values() for p in f]
+    union = [union[i] for i in cf.non_dominated(union)]
+    nadir = [max(p[k] for p in union) for k in range(3)]
+    scale = [max(1.1 * nadir[0], FLOOR[0] * len(task.targets)), max(1.1 * nadir[1], FLOOR[1]), max(1.1 * nadir[2], 1.0)]
+
+    def hv(front: list) -> float:
+        return cf.hypervolume([[v / s for v, s in zip(p, scale)] for p in front], (1.0, 1.0, 1.0))
+
+    best = hv(union)
+    ratios = {s: [hv(fronts[seed, s]) / best for seed in seeds] for s in samplers}
+    print(f"\nthree objectives (E_x, E_tau, price), lighting, {trials} trials: hypervolume / the union front's "
+          f"(reference point {scale[0]:.4g} m, {scale[1]:.4g} N m, {scale[2]:.6g} EUR)")
+    for s in samplers:
+        print(f"  {LABELS.get(s, s):<14}" + " ".join(f"{v:.3f}" for v in ratios[s])
+              + f"   median {statistics.median(ratios[s]):.3f}")
+    med = {s: statistics.median(ratios[s]) for s in samplers}
+    vs = ", ".join(f"default/{s} {med['tpe'] / med[s]:.3f}" for s in samplers if s != "tpe" and med[s] > 0)
+    print("front3: " + " ".join(f"{LABELS.get(s, s)} {med[s]:.3f}" for s in samplers) + f" ({vs})")
+    return ratios
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true")
+    parser.add_argument("--three-objectives", action="store_true",
+                        help="lighting with E_x, E_tau and price: the default against nsga2 and random at equal trials")
     parser.add_argument("--trials", default=None, help="equal-trials budgets, comma-separated (default 300,1000)")
     parser.add_argument("--cpu", type=float, default=None, help="equal CPU budget per run [s] (default 30, quick 5)")
     parser.add_argument("--seeds", default=",".join(map(str, SEEDS)))
@@ -267,6 +317,9 @@ def main() -> None:
     args = parser.parse_args()
     tasks = tuple(args.tasks.split(",")) if args.tasks else QUICK_TASKS if args.quick else tuple(TASKS)
     out = Path(args.out)
+    if args.three_objectives:
+        three_objectives([int(s) for s in args.seeds.split(",")], int(args.trials or 300), out)
+        return
     for option, given, allowed in (("--tasks", tasks, TASKS), ("--samplers", args.samplers.split(","), SAMPLERS)):
         if set(given) - set(allowed):
             parser.error(f"{option} must be of {', '.join(allowed)}; got {', '.join(sorted(set(given) - set(allowed)))}")

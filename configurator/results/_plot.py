@@ -91,7 +91,8 @@ def _panel(ax: Any, task: Task, rows: Sequence[Any], front: dict[str, Any], n: i
     ax.set_xlabel(_axis_label(mx, task))
     ax.set_ylabel(_axis_label(my, task))
     ax.grid(alpha=0.3, which="both")
-    ax.legend(fontsize=8, loc="upper right")
+    if ax.get_legend_handles_labels()[0]:  # a panel without feasible designs has nothing to label
+        ax.legend(fontsize=8, loc="upper right")
 
 
 def _axis_label(m: Any, task: Task) -> str:

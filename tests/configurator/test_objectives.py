@@ -165,6 +165,35 @@ def test_a_price_limit_is_a_constraint_with_its_excess(tmp_path: Path, capsys: p
     assert front["currency"] == "EUR"
     capsys.readouterr()
     assert main(["verify", str(out)]) == 0, capsys.readouterr().out
+    # A resume replays the first trials (search/_reference.py) and goes on with the same limits.
+    assert main(["solve", str(tmp_path / "t.toml"), "--trials", "3", "--out", str(out), "--no-recording", "--quiet"]) == 0
+    assert len(list(csv.DictReader((out / "trials.csv").open()))) == 43
+
+
+def test_position_error_bounded_not_minimised_and_a_clearance_limit(tmp_path: Path) -> None:
+    text = LIGHTING.replace("[base]", '[objectives]\nminimise = ["torque", "mass"]\n'
+                                      "[limits]\nmax_position_error = 0.12\nmin_clearance = 0.009\n[base]")
+    out = _solve(tmp_path, text, trials=30)
+    study = optuna.load_study(study_name="lighting", storage=optuna.storages.JournalStorage(
+        optuna.storages.journal.JournalFileBackend(str(out / "study.journal"))))
+    assert [d for d in study.metric_names] == ["E_tau [N m]", "mass [kg]"]
+    rows = {int(r["number"]): r for r in csv.DictReader((out / "trials.csv").open())}
+    checked = 0
+    for t in study.get_trials(states=(optuna.trial.TrialState.COMPLETE,)):
+        errors = [t.user_attrs[k]["error"] for k in t.user_attrs if k.startswith("target_")]
+        if not errors:
+            continue  # overlapping: no postures
+        checked += 1
+        assert t.constraints["max_position_error"] == pytest.approx(max(errors) - 0.12)
+        clearance = float(rows[t.number]["clearance"])
+        assert t.constraints["min_clearance"] == pytest.approx(0.009 - clearance)
+        assert (rows[t.number]["feasible"] == "True") == (max(errors) <= 0.12 and clearance >= 0.009
+                                                          and float(rows[t.number]["violation"]) <= 0.0)
+    assert checked > 10
+    designs = json.loads((out / "pareto.json").read_text())["designs"]
+    assert designs, "no feasible design: the limits test nothing"
+    assert all(max(x["error"] for x in d["targets"]) <= 0.12 and d["clearance"] >= 0.009 for d in designs)
+    assert any(r["feasible"] == "False" and float(r["violation"]) <= 0.0 for r in rows.values())  # the limits bind
 
 
 def test_four_objectives_verify_and_a_tampered_parts_list_or_mass_fails(tmp_path: Path,
@@ -178,6 +207,16 @@ def test_four_objectives_verify_and_a_tampered_parts_list_or_mass_fails(tmp_path
     assert len(non_dominated(points)) == len(points)  # every listed design is non-dominated in 4-d
     capsys.readouterr()
     assert main(["verify", str(out)]) == 0, capsys.readouterr().out
+    assert main(["report", str(out)]) == 0
+    summary = capsys.readouterr().out
+    assert "price [EUR]" in summary and "mass [kg]" in summary and "also:         price " in summary
+    from configurator import open_run
+    from configurator.results._plot import pareto_figure
+
+    run = open_run(out)
+    fig = pareto_figure(run.task, run.trials(), front)
+    assert len(fig.axes) == 6  # the 6 pairs of 4 objectives, one joint count
+    assert fig.axes[5].get_xlabel().startswith("price") and fig.axes[5].get_ylabel().startswith("mass [kg]")
     for change, said in ((lambda d: d.update(mass=d["mass"] + 0.01), "mass"),
                          (lambda d: d["parts"][0].update(count=2), "parts"),
                          (lambda d: d.update(price=d["price"] - 5.0), "price")):
