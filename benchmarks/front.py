@@ -37,8 +37,9 @@ must stay fixed while the search changes, so that the target does not move with 
 ``--three-objectives``: lighting with three objectives (E_x, E_tau, price, on the catalog with
 EXAMPLE prices), each of ``THREE_SAMPLERS`` at equal trials (``--trials``, default 300) on
 ``--seeds``; a front's quality is its exact 3-d hypervolume over that of the non-dominated union
-of every run (no stored reference: the union is the best known front of this run), objectives
-divided by the union's nadir x 1.1 (at least ``FLOOR``, price at least 1). The last line,
+of every run (no stored reference: the union is the best known front of this run), each
+objective measured from the union's ideal point in units of 1.1 x the union's span (at least
+``FLOOR``, price at least 1). The last line,
 
     front3: default D nsga2-refine N random-refine R (default/nsga2-refine X, default/random-refine Y)
 
@@ -278,16 +279,20 @@ def three_objectives(seeds: list[int], trials: int, out: Path, samplers: tuple[s
             print(f"  three objectives seed {seed} {sampler:<13} {len(fronts[seed, sampler]):4d} front designs", flush=True)
     union = [p for f in fronts.values() for p in f]
     union = [union[i] for i in cf.non_dominated(union)]
-    nadir = [max(p[k] for p in union) for k in range(3)]
-    scale = [max(1.1 * nadir[0], FLOOR[0] * len(task.targets)), max(1.1 * nadir[1], FLOOR[1]), max(1.1 * nadir[2], 1.0)]
+    # Each objective from the union's ideal to 1.1 x its span beyond: price varies a few percent
+    # around 1600 EUR, so measured from 0 every front would cover most of the price axis alike.
+    ideal = [min(p[k] for p in union) for k in range(3)]
+    floors = (FLOOR[0] * len(task.targets), FLOOR[1], 1.0)
+    scale = [max(1.1 * (max(p[k] for p in union) - ideal[k]), floors[k]) for k in range(3)]
 
     def hv(front: list) -> float:
-        return cf.hypervolume([[v / s for v, s in zip(p, scale)] for p in front], (1.0, 1.0, 1.0))
+        return cf.hypervolume([[(v - lo) / s for v, lo, s in zip(p, ideal, scale)] for p in front], (1.0, 1.0, 1.0))
 
     best = hv(union)
     ratios = {s: [hv(fronts[seed, s]) / best for seed in seeds] for s in samplers}
     print(f"\nthree objectives (E_x, E_tau, price), lighting, {trials} trials: hypervolume / the union front's "
-          f"(reference point {scale[0]:.4g} m, {scale[1]:.4g} N m, {scale[2]:.6g} EUR)")
+          f"(from the ideal {ideal[0]:.4g} m, {ideal[1]:.4g} N m, {ideal[2]:.6g} EUR, spans {scale[0]:.4g} m, "
+          f"{scale[1]:.4g} N m, {scale[2]:.6g} EUR)")
     for s in samplers:
         print(f"  {LABELS.get(s, s):<14}" + " ".join(f"{v:.3f}" for v in ratios[s])
               + f"   median {statistics.median(ratios[s]):.3f}")
