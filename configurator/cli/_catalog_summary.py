@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from grammar import Catalog, Grammar
@@ -47,8 +49,6 @@ def catalog_summary(catalog: Catalog, max_joints: int = 4) -> str:
 
 def _prices(grammar: Grammar, max_joints: int) -> list[str]:
     """The cheapest and dearest robot per joint count, or which parts lack a price."""
-    from ..objectives._registry import price_range
-
     catalog = grammar.catalog
     unpriced = catalog.unpriced()
     if len(unpriced) == len(catalog.modules) + len(catalog.attachments) + len(catalog.base_mounts):
@@ -60,3 +60,39 @@ def _prices(grammar: Grammar, max_joints: int) -> list[str]:
         low, high = price_range(grammar, n)
         lines.append(f"  {n} {'joint' if n == 1 else 'joints'}: {low:.10g} .. {high:.10g}")
     return lines
+
+
+def price_range(grammar: Grammar, joints: int) -> tuple[float, float]:
+    """(cheapest, dearest) price of a robot of ``joints`` joints the grammar derives, in the
+    catalog's currency (NaN, NaN when a part is unpriced): a walk over the grammar keeping the
+    least and the most for each module and remaining joint count, so no derivation is listed."""
+    catalog = grammar.catalog
+    if catalog.unpriced():
+        return math.nan, math.nan
+    memo: dict[tuple[str, int], tuple[float, float]] = {}
+
+    def rest(module: str, i: int) -> tuple[float, float]:
+        """Prices of what follows ``module`` as joint ``i`` (its attachment onwards)."""
+        if (module, i) not in memo:
+            last = i == joints
+            options = []
+            for link in grammar.choices_after(module, last):
+                here = grammar.attachment_of(link).price
+                if last:
+                    options.append((here, here))
+                else:
+                    nxt = grammar.connection(link).next_module
+                    low, high = rest(nxt, i + 1)
+                    extra = here + catalog.module(nxt).price
+                    options.append((extra + low, extra + high))
+            memo[(module, i)] = (min((o[0] for o in options), default=math.inf),
+                                 max((o[1] for o in options), default=-math.inf))
+        return memo[(module, i)]
+
+    spans = []
+    for base_id in grammar.bases:
+        base = catalog.base_mount(base_id)
+        low, high = rest(base.module, 1)
+        first = base.price + catalog.module(base.module).price
+        spans.append((first + low, first + high))
+    return min(s[0] for s in spans), max(s[1] for s in spans)

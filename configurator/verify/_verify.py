@@ -26,8 +26,9 @@ import numpy as np
 
 from .._errors import ConfiguratorError
 from .._files import PARETO_NAME
-from ..objectives._registry import LIMITS, MEASURES, Derived
+from ..objectives._registry import Derived
 from ._copies import RunCopies, parts_problems, run_copies, urdf_payload
+from ._objectives import objective_problems, listed_price
 from ._urdf_parts import PartTree, part_tree
 
 TOLERANCE = 1e-6  #: [m], [N m], [rad]: the largest disagreement that passes
@@ -68,35 +69,6 @@ class _Environment:
                            np.array(o["rotation"], float), np.array(o["position"], float))
                           for o in data.get("obstacles", [])]
         self.surface = None if surface_z is None else coal.Halfspace(np.array([0.0, 0.0, 1.0]), float(surface_z))
-
-
-def _objective_problems(design: dict[str, Any], derived: Derived, run: RunCopies) -> list[str]:
-    """Every measure of the registry pareto.json reports for the design, against its value re-derived
-    from the URDF (``Measure.of_urdf``); every limit of the task copy, against the re-derived value."""
-    out = []
-    for m in MEASURES.values():
-        if m.key in ("clearance", "joints") or not isinstance(design.get(m.key), (int, float)):
-            continue  # the clearance has its own check below, the joint count its own
-        value = m.of_urdf(derived)
-        if not abs(value - design[m.key]) <= TOLERANCE:
-            unit = f" {m.unit}" if m.unit else ""
-            out.append(f"{m.key} {design[m.key]:.9g}{unit} reported, {value:.9g}{unit} from the URDF")
-    if derived.joints != design.get("joints", derived.joints):
-        out.append(f"joints {design['joints']} reported, the URDF has {derived.joints} revolute joints")
-    for name, bound in run.limits:
-        limit = LIMITS[name]
-        excess = limit.excess(MEASURES[limit.measure].of_urdf(derived), bound)
-        if excess > TOLERANCE:
-            out.append(f"[limits] {name} = {bound:g}, but the URDF's design is {excess:.6g} beyond it")
-    return out
-
-
-def _price(run: RunCopies, design: dict[str, Any], problems: list[str]) -> float:
-    """The price of the design's parts list from the run's catalog copy (NaN without a list or prices)."""
-    parts = design.get("parts")
-    if parts is None or run.catalog is None:
-        return math.nan
-    return run.price(parts, problems)
 
 
 def verify_design(run_dir: Path, design: dict[str, Any], joint_overlap: float, environment: dict[str, Any],
@@ -177,8 +149,8 @@ def verify_design(run_dir: Path, design: dict[str, Any], joint_overlap: float, e
     if "parts" in design:
         problems += parts_problems(urdf, design["parts"], run.catalog)
     derived = Derived(e_x, e_tau, float(sum(inertia.mass for inertia in model.inertias)) - payload, revolute,
-                      _price(run, design, problems), clearance, worst_error)
-    problems += _objective_problems(design, derived, run)
+                      listed_price(run, design, problems), clearance, worst_error)
+    problems += objective_problems(design, derived, run, TOLERANCE)
     if design["within_rating"] and worst_rating > TOLERANCE:
         problems.append(f"within_rating reported, but |tau| exceeds the URDF effort by {worst_rating:.6g} N m")
     if not design["within_rating"] and worst_rating < -TOLERANCE:

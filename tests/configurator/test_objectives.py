@@ -244,7 +244,12 @@ def test_joints_as_an_objective_gives_one_front_across_joint_counts(tmp_path: Pa
 
 
 def test_catalog_check_price_range_equals_every_derivation_priced(capsys: pytest.CaptureFixture) -> None:
-    from configurator.objectives._registry import parts_price, price_range
+    import sys
+
+    import configurator as cf
+    from configurator.objectives._registry import parts_price
+
+    price_range = sys.modules[cf.catalog_summary.__module__].price_range  # beside catalog_summary, wherever it lives
 
     grammar = Grammar(load_catalog(PRICED))
     for joints in (1, 2):
