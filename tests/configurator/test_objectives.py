@@ -260,3 +260,19 @@ def test_catalog_check_price_range_equals_every_derivation_priced(capsys: pytest
     out = capsys.readouterr().out
     low, high = price_range(grammar, 2)
     assert "prices [EUR], cheapest .. dearest robot:" in out and f"2 joints: {low:.10g} .. {high:.10g}" in out
+
+
+def test_a_partly_priced_catalog_is_refused_naming_the_unpriced_parts(tmp_path: Path,
+                                                                       capsys: pytest.CaptureFixture) -> None:
+    text = PRICED.read_text()
+    for line in ("price = 35  # EXAMPLE price [EUR], invented\n", "price = 45  # EXAMPLE price [EUR], invented\n"):
+        assert text.count(line) == 1
+        text = text.replace(line, "")
+    catalog = tmp_path / "partly.toml"
+    catalog.write_text(text)
+    assert main(["catalog", "check", str(catalog)]) == 0
+    assert "2 parts unpriced, so price cannot be minimised or limited: attachment attachment_1, base mount side" \
+        in capsys.readouterr().out
+    task = LIGHTING.replace('catalog = "actuator_module"', f'catalog = "{catalog}"')
+    assert_bad_task_refused(tmp_path, capsys, task, (("[base]", "[limits]\nmax_price = 1600.0\n[base]"), "limits",
+                                                     "unpriced: attachment attachment_1, base mount side"))
