@@ -50,7 +50,8 @@ class Task:
         environment: the mounting surface and the obstacles around the robot.
         objectives: what the search minimises (``[objectives] minimise``, names of
             :data:`~configurator.objectives._registry.MEASURES`); the paper's two by default.
-        limits: ``[limits]`` as (name, bound) pairs in file order (names of ``LIMITS``).
+        limits: ``[limits]`` as (name, bound) pairs in the registry's order (``LIMITS``), so that
+            the order they are written in changes neither the fingerprint nor the study.
     """
 
     name: str
@@ -205,7 +206,8 @@ def _limits(root: Table, objectives: tuple[str, ...], catalog_path: Path) -> tup
             key = "limits" if "price" not in objectives else "objectives"
             raise root.fail(key, f"price needs a price on every part of {catalog_path.name}; unpriced: "
                                  f"{', '.join(unpriced)}")
-    return tuple(limits)
+    order = list(LIMITS)
+    return tuple(sorted(limits, key=lambda kv: order.index(kv[0])))
 
 
 def _environment(root: Table, base_ranges: tuple[tuple[float, float], ...], targets: tuple[Target, ...]) -> Environment:

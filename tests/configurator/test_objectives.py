@@ -23,6 +23,7 @@ from configurator.objectives._registry import DEFAULT_OBJECTIVES, LIMITS, MEASUR
 from configurator.results._pareto import hypervolume, non_dominated
 from configurator.search._fingerprint import run_fingerprint
 from configurator.task._task import load_task
+from configurator.task._task import task_from_dict as cf_task_from_dict
 from grammar import Grammar, derive, expand_xacro, load_catalog, xacro_document
 
 from testkit import assert_bad_task_refused
@@ -102,6 +103,12 @@ def test_the_default_task_keeps_its_fingerprint_and_objectives() -> None:
     budget = load_task(ROOT / "examples" / "lighting_budget.toml")
     assert budget.objectives == ("position_error", "torque", "price", "mass")
     assert "objectives" in run_fingerprint(budget)["task"]
+    # Limits in another order are the same problem.
+    one = dict(budget.document, limits={"min_clearance": 0.001, "max_mass": 5.0})
+    other = dict(budget.document, limits={"max_mass": 5.0, "min_clearance": 0.001})
+    a, b = (cf_task_from_dict(d, relative_to=budget.path.parent) for d in (one, other))
+    assert a.limits == b.limits == (("max_mass", 5.0), ("min_clearance", 0.001))
+    assert run_fingerprint(a) == run_fingerprint(b)
 
 
 LIGHTING = (ROOT / "examples" / "lighting.toml").read_text()
