@@ -19,7 +19,8 @@ import optuna
 from grammar import Grammar, expand_xacro, xacro_document
 
 from ..evaluation._candidate import build
-from ..objectives._registry import CATALOG_MEASURES, LIMITS, MEASURES, Scored, needs_catalog, parts_of
+from ..objectives._registry import (CATALOG_MEASURES, DEFAULT_OBJECTIVES, LIMITS, MEASURES, Scored, needs_catalog,
+                                    parts_of)
 from ._records import TrialRecord, pareto_designs, record_of, records  # noqa: F401 (re-exported)
 from ..task._task import Task
 from .._files import PARETO_NAME, PLOT_NAME, TRIALS_NAME
@@ -105,6 +106,9 @@ def pareto_json(run_dir: Path, task: Task, grammar: Grammar, rows: list[TrialRec
         })
     recommended = recommend(rows)
     priced = {"currency": grammar.catalog.currency} if grammar.catalog.currency else {}
+    # What the front is a front of, when not the paper's two (the default's pareto.json is unchanged).
+    if task.objectives != DEFAULT_OBJECTIVES or task.limits:
+        priced.update(objectives=list(task.objectives), limits=dict(task.limits))
     return {"task": task.name, "catalog": str(grammar.catalog.path), **priced, "trials": len(rows),
             "joint_overlap": float(grammar.catalog.joint_overlap), "environment": _environment_json(task),
             "recommended": None if recommended is None else recommended.to_json(),

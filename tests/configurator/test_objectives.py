@@ -170,6 +170,7 @@ def test_a_price_limit_is_a_constraint_with_its_excess(tmp_path: Path, capsys: p
     front = json.loads((out / "pareto.json").read_text())
     assert front["designs"] and all(d["price"] <= 1600.0 for d in front["designs"])
     assert front["currency"] == "EUR"
+    assert front["objectives"] == ["position_error", "torque"] and front["limits"] == {"max_price": 1600.0}
     capsys.readouterr()
     assert main(["verify", str(out)]) == 0, capsys.readouterr().out
     # A resume replays the first trials (search/_reference.py) and goes on with the same limits.
