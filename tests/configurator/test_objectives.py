@@ -225,6 +225,17 @@ def test_four_objectives_verify_and_a_tampered_parts_list_or_mass_fails(tmp_path
     fig = pareto_figure(run.task, run.trials(), front)
     assert len(fig.axes) == 6  # the 6 pairs of 4 objectives, one joint count
     assert fig.axes[5].get_xlabel().startswith("price") and fig.axes[5].get_ylabel().startswith("mass [kg]")
+    # The recording's documents: the run's front table and each candidate list every objective.
+    from configurator.recording._documents import candidate_summary, run_summary
+    from configurator.results._recommend import final_front
+
+    rows = run.trials()
+    final = final_front(rows)
+    table = run_summary(run.task, rows, final)
+    assert "| E_x [m] | E_tau [N m] | price | mass [kg] |" in table
+    first = final[0]
+    text = candidate_summary(first, 1, len(final))
+    assert f"- price = {first.value('price'):.4g}" in text and f"- mass = {first.value('mass'):.4g} kg" in text
     for change, said in ((lambda d: d.update(mass=d["mass"] + 0.01), "mass"),
                          (lambda d: d["parts"][0].update(count=2), "parts"),
                          (lambda d: d.update(price=d["price"] - 5.0), "price")):
