@@ -13,8 +13,12 @@ infeasible and the search learns how far off it is.
 
 Adding an objective is one entry of :data:`MEASURES` (its ``of_candidate`` and ``of_urdf``) plus
 its test. The module imports only ``grammar`` (designs and results are read by their fields), so
-the task can validate its names against it and every later stage can read it. A quantity that needs more than the design, the result and the catalog (a motion's
-cycle time) puts what it needs into the result first (``CandidateResult``), then reads it here.
+the task can validate its names against it and every later stage can read it. A quantity that
+needs more than the design, the result and the catalog (a motion's cycle time) puts what it needs
+into the result first (``CandidateResult``), then reads it here: ``cycle_time`` is one entry
+reading ``result.cycle_time`` (and ``Derived.cycle_time`` for verify); a clearance along the
+motion enters ``min_clearance`` by making ``_clearance`` take the least of the postures' and the
+motion's.
 """
 
 from __future__ import annotations
