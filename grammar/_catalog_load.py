@@ -21,12 +21,13 @@ from ._catalog import (
     Module,
     Pose,
 )
-from ._limits import MAX_CONNECTIONS, MAX_DEGREES, MAX_DENSITY, MAX_ENTRIES, MAX_INERTIA, MAX_QUARTER_TURNS, MAX_TORQUE
+from ._limits import (MAX_CONNECTIONS, MAX_DEGREES, MAX_DENSITY, MAX_ENTRIES, MAX_INERTIA, MAX_PRICE,
+                      MAX_QUARTER_TURNS, MAX_TORQUE)
 from ._spatial import is_proper_rotation, rotation_from_rpy
 from ._toml import Table, _show, check_name, load_toml, unique_ids
 
 _POSE_KEYS = ("xyz", "xyz_per_length", "rpy_deg", "quarter_turns", "matrix", "name")
-_PART_KEYS = ("id", "description", "boxes", "mass", "density", "com", "inertia")
+_PART_KEYS = ("id", "description", "boxes", "mass", "density", "com", "inertia", "price")
 
 
 def resolve_catalog_path(name_or_path: str | Path, relative_to: Path | None = None) -> Path:
@@ -60,7 +61,7 @@ def catalog_from_dict(data: dict[str, Any], *, source: str | Path = "<catalog>",
     root = Table(data, str(source), "")
     root.allow_only(("catalog", "placement_sets", "modules", "attachments", "base_mounts", "connections"))
     header = root.table("catalog", default={})
-    header.allow_only(("name", "description", "joint_overlap"))
+    header.allow_only(("name", "description", "joint_overlap", "currency"))
     sets = _placement_sets(root)
     _check_size(root, sets)
 
@@ -81,6 +82,7 @@ def catalog_from_dict(data: dict[str, Any], *, source: str | Path = "<catalog>",
     connections = _connections(root, modules, attachments, sets)
     if not connections:
         raise root.fail("connections", "a catalog needs at least one [[connections]] entry")
+    currency = _currency(header, modules + attachments + base_mounts)
     return Catalog(
         name=header.name("name") if header.has("name") else default_name,
         path=str(source),
@@ -91,7 +93,16 @@ def catalog_from_dict(data: dict[str, Any], *, source: str | Path = "<catalog>",
         connections=connections,
         joint_overlap=header.length("joint_overlap", default=0.0, low=0.0),
         document=data,
+        currency=currency,
     )
+
+
+def _currency(header: Table, parts: tuple[Any, ...]) -> str:
+    """``[catalog] currency``: required once any part has a ``price`` (what the numbers are in)."""
+    currency = header.name("currency") if header.has("currency") else ""
+    if any(p.price is not None for p in parts) and not currency:
+        raise header.fail("currency", "is required when a part has a price (e.g. currency = \"EUR\")")
+    return currency
 
 
 def _pose(t: Table, *, growing: bool = False) -> Pose:
@@ -182,6 +193,7 @@ def _part_fields(t: Table) -> dict[str, Any]:
         density=density,
         com=t.position("com") if t.has("com") else None,
         inertia=inertia,
+        price=t.number("price", low=0.0, high=MAX_PRICE) if t.has("price") else None,
     )
 
 

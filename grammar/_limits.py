@@ -13,6 +13,8 @@ from __future__ import annotations
 MAX_LENGTH = 100.0
 #: Largest mass [kg] of a part or a payload (a heavy industrial arm's payload is about 2,300 kg).
 MAX_MASS = 1.0e4
+#: Largest price of a part or a robot, in the catalog's currency (a bound on the number, not a market).
+MAX_PRICE = 1.0e12
 #: Largest density [kg/m^3] (osmium, the densest element, is 22,590).
 MAX_DENSITY = 1.0e5
 #: Largest inertia entry [kg m^2]: the largest mass at the largest distance.

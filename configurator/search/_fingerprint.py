@@ -39,11 +39,15 @@ SPACE_VERSION = 4
 NOT_RESULTS = frozenset({"name", "path", "catalog_path", "trials", "seed", "sampler",
                          "document",  # the tables as read: their content is in the other fields
                          "catalog"})  # its own digest, of catalog_content
+#: Task fields added after studies existed: hashed only when not at their default, so a study made
+#: before them (with the default's results) still resumes.
+ADDED_LATER = frozenset({"objectives", "limits"})
 #: Study system attribute holding the fingerprint.
 ATTR_FINGERPRINT = "configurator:fingerprint"
 #: What the task file calls a Task field, for messages.
 _FILE_NAMES = {"base_ranges": "[base]", "joints": "[search] joints", "within_rating": "[search] within_rating",
-               "payload": "[payload]", "targets": "[[targets]]"}
+               "payload": "[payload]", "targets": "[[targets]]",
+               "objectives": "[objectives]", "limits": "[limits]"}
 
 
 class FingerprintMismatch(ConfiguratorError):
@@ -103,7 +107,8 @@ def catalog_content(catalog: Catalog | Path) -> Any:
 
 def run_fingerprint(task: Task) -> dict[str, Any]:
     """The fingerprint of a task's run: a digest per task field, the catalog's, and the space version."""
-    fields = {f.name: _digest(getattr(task, f.name)) for f in dataclasses.fields(task) if f.name not in NOT_RESULTS}
+    fields = {f.name: _digest(getattr(task, f.name)) for f in dataclasses.fields(task)
+              if f.name not in NOT_RESULTS and not (f.name in ADDED_LATER and getattr(task, f.name) == f.default)}
     return {"task": fields, "catalog": _digest(catalog_content(task.catalog or task.catalog_path)),
             "space": SPACE_VERSION}
 

@@ -27,11 +27,12 @@ from grammar import (
     resolve_catalog_path,
     rotation_from_rpy,
 )
-from grammar._limits import MAX_ENTRIES
+from grammar._limits import MAX_ENTRIES, MAX_LENGTH, MAX_MASS, MAX_PRICE
 from grammar._toml import _show
 from grammar._spatial import homogeneous
 
 from .._errors import TaskError
+from ..objectives._registry import DEFAULT_OBJECTIVES, LIMITS, OBJECTIVE_NAMES
 from ._samplers import SAMPLERS  # the one tuple (cf.SAMPLERS); the command line's help reads it too
 from ._target import Target
 
@@ -64,6 +65,10 @@ class Task:
         document: the task's tables as read or given (before validation turned them into fields).
         environment: the mounting surface and the obstacles around the robot.
         catalog: the parsed catalog (read from ``catalog_path``, or given in code).
+        objectives: what the search minimises (``[objectives] minimise``, names of
+            :data:`~configurator.objectives._registry.MEASURES`); the paper's two by default.
+        limits: ``[limits]`` as (name, bound) pairs in the registry's order (``LIMITS``), so that
+            the order they are written in changes neither the fingerprint nor the study.
     """
 
     name: str
@@ -80,6 +85,19 @@ class Task:
     document: dict[str, Any] | None = None  #: the tables as read (for a copy of the task)
     environment: Environment = Environment()
     catalog: Catalog | None = None
+    objectives: tuple[str, ...] = DEFAULT_OBJECTIVES
+    limits: tuple[tuple[str, float], ...] = ()
+
+    @property
+    def bounds(self) -> dict[str, float]:
+        """The limits as a dict, name -> bound."""
+        return dict(self.limits)
+
+    @property
+    def one_front(self) -> bool:
+        """Whether the front is one front across joint counts (``joints`` is an objective);
+        else one front per joint count, as the paper's."""
+        return "joints" in self.objectives
 
     def with_overrides(self, **overrides: Any) -> "Task":
         """This task with ``trials``, ``seed``, ``joints`` or ``sampler`` replaced, validated."""
@@ -115,7 +133,8 @@ def task_from_dict(data: dict[str, Any], *, source: str | Path = "<task>", relat
     if relative_to is None:
         relative_to = path.parent if path.suffix == ".toml" else Path.cwd()
     root = Table(data, str(source), "", TaskError)
-    root.allow_only(("name", "catalog", "description", "base", "search", "payload", "targets", "environment"))
+    root.allow_only(("name", "catalog", "description", "base", "search", "payload", "targets", "environment",
+                     "objectives", "limits"))
     name = root.name("name")
     if name.startswith("."):
         raise root.fail("name", f"must be a plain folder name, not starting with '.', got {name!r}")
@@ -153,8 +172,10 @@ def task_from_dict(data: dict[str, Any], *, source: str | Path = "<task>", relat
     environment = _environment(root, base_ranges, targets)
     if not isinstance(data.get("catalog"), str):  # a catalog given in code: the document names where it came from
         data = {**data, "catalog": str(catalog_path)}
+    objectives = _objectives(root)
+    limits = _limits(root, objectives, catalog)
     return Task(name, path, catalog_path, base_ranges, joint_counts, trials, seed, payload, within_rating, targets,
-                sampler, data, environment, catalog)
+                sampler, data, environment, catalog=catalog, objectives=objectives, limits=limits)
 
 
 def _catalog(root: Table, given: Catalog | None, relative_to: Path) -> tuple[Catalog, Path]:
@@ -192,6 +213,57 @@ def _joint_counts(t: Table, key: str, counts: Sequence[int], catalog: Catalog) -
             raise t.fail(key, f"catalog {catalog.name} makes no robot with {n} joints; it makes "
                               f"{', '.join(map(str, can)) or 'none'} (at most {MAX_JOINTS})")
     return out
+
+
+#: Largest bound of each [limits] entry but max_joints (an integer up to MAX_JOINTS), in its unit:
+#: the grammar's limits on what a robot can measure.
+_LIMIT_HIGH = {"max_position_error": MAX_LENGTH, "min_clearance": MAX_LENGTH,
+               "max_mass": MAX_MASS * MAX_ENTRIES, "max_price": MAX_PRICE}
+
+
+def _objectives(root: Table) -> tuple[str, ...]:
+    """``[objectives] minimise``: at least two names of the registry, each once."""
+    if not root.has("objectives"):
+        return DEFAULT_OBJECTIVES
+    table = root.table("objectives")
+    table.allow_only(("minimise",))
+    names = table.require("minimise")
+    allowed = ", ".join(OBJECTIVE_NAMES)
+    if not isinstance(names, list) or len(names) < 2 or not all(isinstance(n, str) for n in names):
+        raise table.fail("minimise", f"must list at least two objectives of {allowed}, got {names!r}")
+    for n in names:
+        if n not in OBJECTIVE_NAMES:
+            raise table.fail("minimise", f"{n!r} is not an objective; choose from {allowed}")
+    if len(set(names)) != len(names):
+        raise table.fail("minimise", f"each objective at most once, got {names!r}")
+    return tuple(names)
+
+
+def _limits(root: Table, objectives: tuple[str, ...], catalog: Catalog) -> tuple[tuple[str, float], ...]:
+    """``[limits]``: bounds from the registry's ``LIMITS``; ``position_error`` must be an objective
+    or bounded (``max_position_error``), and price needs a catalog that prices every part."""
+    limits: list[tuple[str, float]] = []
+    table = root.table("limits", default={})
+    if root.has("limits"):
+        table.allow_only(tuple(LIMITS))
+        for name in table.data:
+            if name == "max_joints":
+                bound = float(table.integer(name, low=1, high=MAX_JOINTS))
+            else:  # a max_ bound of 0 leaves nothing feasible; a clearance of 0 m is "no contact"
+                bound = table.number(name, low=0.0, low_open=LIMITS[name].upper, high=_LIMIT_HIGH[name])
+            limits.append((name, bound))
+    names = {n for n, _ in limits}
+    if "position_error" not in objectives and "max_position_error" not in names:
+        raise root.fail("objectives", "minimise must include position_error, or [limits] must bound it with "
+                                      "max_position_error [m]: otherwise reaching the targets means nothing")
+    if "price" in objectives or "max_price" in names:
+        unpriced = catalog.unpriced()
+        if unpriced:
+            key = "limits" if "price" not in objectives else "objectives"
+            raise root.fail(key, f"price needs a price on every part of catalog {catalog.name}; unpriced: "
+                                 f"{', '.join(unpriced)}")
+    order = list(LIMITS)
+    return tuple(sorted(limits, key=lambda kv: order.index(kv[0])))
 
 
 def _environment(root: Table, base_ranges: tuple[tuple[float, float], ...], targets: tuple[Target, ...]) -> Environment:

@@ -9,8 +9,10 @@ design's surface height is recomputed from the rule and the URDF's base mount. P
 posture ``q``: ``q`` within the URDF's joint limits; the end effector's position (pinocchio forward
 kinematics of the ``end_effector`` frame) against ``reached``; its distance to the task's target
 against ``error``; ``computeGeneralizedGravity`` against ``torque``; the sums against ``e_x`` and
-``e_tau``; ``|tau| <= effort`` (the URDF's rated torque) against ``within_rating``; and the
-collision pairs (:mod:`._urdf_parts`), the task's obstacles and surface with coal's signed
+``e_tau`` (and every other measure of the objective registry the design reports: the mass from
+the URDF's inertials less the task's payload, the price from the parts list and the catalog copy,
+the parts list itself against the URDF, each of the task copy's limits); ``|tau| <= effort`` (the
+URDF's rated torque) against ``within_rating``; and the collision pairs (:mod:`._urdf_parts`), the task's obstacles and surface with coal's signed
 distances: no pair may penetrate beyond its allowance, and the least distance plus allowance
 over all postures must equal the reported ``clearance``. Everything must agree to
 :data:`TOLERANCE`.
@@ -35,9 +37,14 @@ from .._files import PARETO_NAME
 from ..export._check import mjcf_problems
 from ._reference import TOLERANCE, Reference, design_problems, front_problems, read_reference, surface_height, surface_problem
 from ._urdf_parts import part_tree
+from ..objectives._registry import Derived
+from ._copies import RunCopies, parts_problems
+from ._objectives import listed_price, objective_problems
 
 #: Further checks of one design, each ``(run_dir, design, reference) -> problems`` (lines).
-EXTRA_CHECKS: list[Callable[[Path, dict[str, Any], Reference], list[str]]] = []
+EXTRA_CHECKS: list[Callable[[Path, dict[str, Any], Reference], list[str]]] = [
+    lambda run_dir, design, ref: mjcf_problems(run_dir, design),  # the design's MJCF (MuJoCo) against its URDF
+]
 
 
 @dataclass(frozen=True)
@@ -115,6 +122,7 @@ def verify_design(run_dir: Path, design: dict[str, Any], ref: Reference) -> Desi
     on_surface = [(i, 0.0 if a is None else a) for i, a in on_surface]
 
     e_x = e_tau = 0.0
+    worst_error = -math.inf if design["targets"] else math.nan
     worst_rating = -math.inf
     clearance = math.inf
     for k, (target, task_target) in enumerate(zip(design["targets"], ref.task.targets)):
@@ -141,6 +149,7 @@ def verify_design(run_dir: Path, design: dict[str, Any], ref: Reference) -> Desi
             problems.append(f"{where}: torque {np.round(reported, 6).tolist()} reported, "
                             f"{np.round(tau, 6).tolist()} N m from the URDF")
         e_x += error
+        worst_error = max(worst_error, error)
         e_tau += float(np.linalg.norm(tau))
         worst_rating = max(worst_rating, float(np.max(np.abs(tau) - model.effortLimit, initial=-math.inf)))
 
@@ -162,10 +171,14 @@ def verify_design(run_dir: Path, design: dict[str, Any], ref: Reference) -> Desi
                 problems.append(f"{where}: {what} collide, {1000 * -value:.3f} mm beyond the allowance")
         clearance = min([clearance] + [v for v, _ in values])
 
-    if abs(e_x - design["e_x"]) > TOLERANCE:
-        problems.append(f"e_x {design['e_x']:.9g} m reported, {e_x:.9g} m from the URDF")
-    if abs(e_tau - design["e_tau"]) > TOLERANCE:
-        problems.append(f"e_tau {design['e_tau']:.9g} N m reported, {e_tau:.9g} N m from the URDF")
+    revolute = sum(1 for j in model.joints[1:] if j.shortname().startswith("JointModelR"))
+    run = RunCopies(ref.task.payload, ref.task.limits, ref.catalog)
+    payload = float(ref.task.payload)
+    if "parts" in design:
+        problems += parts_problems(urdf, design["parts"], run.catalog)
+    derived = Derived(e_x, e_tau, float(sum(inertia.mass for inertia in model.inertias)) - payload, revolute,
+                      listed_price(run, design, problems), clearance, worst_error)
+    problems += objective_problems(design, derived, run, TOLERANCE)
     if design["within_rating"] and worst_rating > TOLERANCE:
         problems.append(f"within_rating reported, but |tau| exceeds the URDF effort by {worst_rating:.6g} N m")
     if not design["within_rating"] and worst_rating < -TOLERANCE:
@@ -174,7 +187,6 @@ def verify_design(run_dir: Path, design: dict[str, Any], ref: Reference) -> Desi
     expected = math.inf if reported_clearance is None else float(reported_clearance)
     if not (math.isinf(expected) and math.isinf(clearance)) and not abs(expected - clearance) <= TOLERANCE:
         problems.append(f"clearance {expected:.6g} m reported, {clearance:.6g} m from the URDF")
-    problems += mjcf_problems(run_dir, design)  # the design's MJCF (MuJoCo) against its URDF (pinocchio)
     return DesignCheck(int(design["trial"]), len(design["targets"]), tuple(problems), clearance)
 
 
