@@ -42,7 +42,8 @@ NOT_RESULTS = frozenset({"name", "path", "catalog_path", "trials", "seed", "samp
 ATTR_FINGERPRINT = "configurator:fingerprint"
 #: What the task file calls a Task field, for messages.
 _FILE_NAMES = {"base_ranges": "[base]", "joints": "[search] joints", "within_rating": "[search] within_rating",
-               "payload": "[payload]", "targets": "[[targets]]"}
+               "payload": "[payload]", "targets": "[[targets]]",
+               "motion": "[motion] or a target's hold"}
 
 
 class FingerprintMismatch(ConfiguratorError):
@@ -86,7 +87,10 @@ def catalog_content(path: Path) -> dict[str, Any]:
 
 def run_fingerprint(task: Task) -> dict[str, Any]:
     """The fingerprint of a task's run: a digest per task field, the catalog's, and the space version."""
-    fields = {f.name: _digest(getattr(task, f.name)) for f in dataclasses.fields(task) if f.name not in NOT_RESULTS}
+    # An optional table left out (a field at its None default) is not in it: a task without
+    # [motion] keeps the fingerprint it had before [motion] existed, and its studies resume.
+    fields = {f.name: _digest(getattr(task, f.name)) for f in dataclasses.fields(task)
+              if f.name not in NOT_RESULTS and not (f.default is None and getattr(task, f.name) is None)}
     return {"task": fields, "catalog": _digest(catalog_content(task.catalog_path)),
             "space": SPACE_VERSION}
 

@@ -30,6 +30,24 @@ MAX_TARGETS = 1000
 MAX_SEED = 2**32 - 1
 
 
+@dataclass(frozen=True)
+class Motion:
+    """``[motion]``: the targets are an ordered sequence, visited in file order.
+
+    Attributes:
+        return_to_start: ``return = true``: after the last target, back to the first.
+        hold: per target the pause there [s] (``hold`` in its ``[[targets]]`` entry, 0 by
+            default); the timing of the motion is not planned yet, the value is kept for it.
+    """
+
+    return_to_start: bool
+    hold: tuple[float, ...]
+
+    def stops(self, targets: int) -> tuple[int, ...]:
+        """Target indices in visiting order: 0 .. targets - 1, and 0 again when returning."""
+        return tuple(range(targets)) + ((0,) if self.return_to_start and targets > 1 else ())
+
+
 @dataclass(frozen=True, eq=False)
 class Task:
     """A validated task.
@@ -47,6 +65,8 @@ class Task:
         targets: the end-effector targets.
         document: the task's tables as read or given (before validation turned them into fields).
         environment: the mounting surface and the obstacles around the robot.
+        motion: None (the targets are a set of points) or the ``[motion]`` table: the targets
+            are visited in file order and the robot must move between them collision-free.
     """
 
     name: str
@@ -62,6 +82,7 @@ class Task:
     sampler: str = "tpe"
     document: dict[str, Any] | None = None  #: the tables as read (for a copy of the task)
     environment: Environment = Environment()
+    motion: "Motion | None" = None  #: None leaves the run fingerprint as before (search/_fingerprint.py)
 
     def with_overrides(self, **overrides: Any) -> "Task":
         """This task with ``trials``, ``seed``, ``joints`` or ``sampler`` replaced, validated."""
@@ -93,7 +114,8 @@ def task_from_dict(data: dict[str, Any], *, source: str | Path = "<task>", relat
     if relative_to is None:
         relative_to = path.parent if path.suffix == ".toml" else Path.cwd()
     root = Table(data, str(source), "", TaskError)
-    root.allow_only(("name", "catalog", "description", "base", "search", "payload", "targets", "environment"))
+    root.allow_only(("name", "catalog", "description", "base", "search", "payload", "targets", "environment",
+                     "motion"))
     name = root.string("name")
     if "/" in name or name.startswith("."):
         raise root.fail("name", f"must be a plain folder name (no '/', not starting with '.'), got {name!r}")
@@ -131,15 +153,43 @@ def task_from_dict(data: dict[str, Any], *, source: str | Path = "<task>", relat
         p.allow_only(("mass",))
         payload = p.number("mass", low=0.0)
 
-    targets = tuple(_target(t) for t in root.tables("targets", id_key="name"))
+    target_tables = root.tables("targets", id_key="name")
+    targets = tuple(_target(t) for t in target_tables)
     if not targets:
         raise root.fail("targets", "at least one [[targets]] entry with a position is required")
     if len(targets) > MAX_TARGETS:
         raise root.fail("targets", f"at most {MAX_TARGETS} [[targets]] entries (each is IK work in every trial), "
                                    f"got {len(targets)}")
     environment = _environment(root, base_ranges, targets)
+    motion = _motion(root, target_tables)
     return Task(name, path, catalog_path, base_ranges, joint_counts, trials, seed, payload, within_rating, targets,
-                sampler, data, environment)
+                sampler, data, environment, motion)
+
+
+#: Longest pause at one target [s] (an hour): a typo's guard, not a physical limit.
+MAX_HOLD = 3600.0
+
+
+def _motion(root: Table, target_tables: list[Table]) -> Motion | None:
+    """``[motion]`` (keys ``return``) and each target's ``hold`` [s]; a ``hold`` without
+    ``[motion]`` is refused (there is no order to pause in)."""
+    if not root.has("motion"):
+        for t in target_tables:
+            if t.has("hold"):
+                raise t.fail("hold", "a pause needs an ordered sequence: add a [motion] table, or remove hold")
+        return None
+    table = root.table("motion")
+    table.allow_only(("return",))
+    back = table.data.get("return", False)
+    if not isinstance(back, bool):
+        raise table.fail("return", f"must be true or false, got {back!r}")
+    holds = []
+    for t in target_tables:
+        hold = t.number("hold", default=0.0, low=0.0) if t.has("hold") else 0.0
+        if hold > MAX_HOLD:
+            raise t.fail("hold", f"must be 0 .. {MAX_HOLD:g} s, got {hold:g}")
+        holds.append(hold)
+    return Motion(back, tuple(holds))
 
 
 def _environment(root: Table, base_ranges: tuple[tuple[float, float], ...], targets: tuple[Target, ...]) -> Environment:
@@ -179,7 +229,7 @@ def _environment(root: Table, base_ranges: tuple[tuple[float, float], ...], targ
 
 
 def _target(t: Table) -> Target:
-    t.allow_only(("name", "position", "rpy_deg", "axis"))
+    t.allow_only(("name", "position", "rpy_deg", "axis", "hold"))  # hold: read by _motion
     position = np.array(t.vector("position"))
     if t.has("rpy_deg") and t.has("axis"):
         raise t.fail("axis", "give rpy_deg (a full orientation) or axis (a tool direction), not both")
