@@ -1,0 +1,10 @@
+"""Motion between a task's ordered targets (``[motion]``): dense collision checks along
+joint-space segments (:mod:`._segment`) and a small planner over them (:mod:`._plan`).
+
+A stage between kinematics and evaluation: it knows the grammar's collision model and numpy,
+nothing of the IK, Optuna or the outputs.
+"""
+
+from ._segment import SPACING, SegmentCheck, joint_radii
+
+__all__ = ["SPACING", "SegmentCheck", "joint_radii"]
