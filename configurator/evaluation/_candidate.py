@@ -17,6 +17,7 @@ import numpy as np
 from grammar import Assembly, Environment, GrammarError, Grammar, PostureCheck, SerialChain, derive
 
 from ._design import Design
+from ._motion import MotionResult
 from ..task._task import Task
 
 if TYPE_CHECKING:
@@ -55,6 +56,8 @@ class CandidateResult:
         clearance: least signed distance [m] over the target postures and every checked pair
             (self and environment), plus the pair's allowance: negative is a penetration beyond
             it; NaN when the IK did not run, inf when nothing can collide.
+        motion: the motion through the targets when the task has ``[motion]`` and the target
+            postures are collision-free (None otherwise); blocked, it makes the design infeasible.
     """
 
     ok: bool
@@ -66,10 +69,16 @@ class CandidateResult:
     targets: tuple[TargetResult, ...]
     reason: str = ""
     clearance: float = float("nan")
+    motion: MotionResult | None = None
 
     @property
     def feasible(self) -> bool:
-        return self.ok and self.violation <= 0.0
+        return self.ok and self.violation <= 0.0 and self.motion_violation <= 0.0
+
+    @property
+    def motion_violation(self) -> float:
+        """[m] the ``motion`` constraint: 0 without a planned motion or when it is free."""
+        return 0.0 if self.motion is None else self.motion.violation
 
     @property
     def within_rating(self) -> bool:
@@ -86,6 +95,8 @@ class CandidateResult:
             "targets": [t.__dict__ for t in self.targets],
             "reason": self.reason,
             "clearance": self.clearance if np.isfinite(self.clearance) else None,
+            # only with [motion]: a task without it records exactly what it did before
+            **({} if self.motion is None else {"motion": self.motion.to_json()}),
         }
 
     @classmethod
@@ -96,9 +107,10 @@ class CandidateResult:
             return TargetResult(**fields)
 
         clearance = data.get("clearance")
+        motion = None if data.get("motion") is None else MotionResult.from_json(data["motion"])
         return cls(data["ok"], data["violation"], tuple(tuple(o) for o in data["overlaps"]), data["e_x"],
                    data["e_tau"], data["rating_excess"], tuple(target(t) for t in data["targets"]),
-                   data.get("reason", ""), float("nan") if clearance is None else float(clearance))
+                   data.get("reason", ""), float("nan") if clearance is None else float(clearance), motion)
 
 
 def build(grammar: Grammar, design: Design) -> Assembly:
@@ -135,7 +147,10 @@ def evaluate_design(grammar: Grammar, task: Task, design: Design, *, collisions:
     overlaps = tuple((o.part_a, o.part_b, float(o.depth)) for o in report.overlaps)
     if report.violation > 0.0:
         return CandidateResult(True, float(report.violation), overlaps, placeholder, 0.0, 0.0, ())
-    result = evaluate(chain, task.targets, options=ik or IKOptions(), posture_check=check.excess if collisions else None)
+    options = ik or IKOptions()
+    if task.motion is not None:  # postures near the previous target's (IK step 5)
+        options = replace(options, sequence=True)
+    result = evaluate(chain, task.targets, options=options, posture_check=check.excess if collisions else None)
     if not result.ok:
         return CandidateResult(False, 0.0, (), placeholder, 0.0, 0.0, (), f"evaluation: {result.reason}")
     effort = np.array([j.effort for j in chain.joints])
@@ -153,9 +168,14 @@ def evaluate_design(grammar: Grammar, task: Task, design: Design, *, collisions:
     )
     excess = float(np.max(np.abs(result.tau) - effort))
     clearance = float(np.min(check.clearance(result.q))) if collisions else float("nan")
+    motion = None
+    if task.motion is not None and collisions and not np.any(depth > 0.0):
+        from ._motion import motion_of
+
+        motion = motion_of(check, result.q, task.motion.stops(len(task.targets)))
     # Where no posture of a target is collision-free, its least penetration is the violation.
     return CandidateResult(True, float(np.sum(depth)), (), _resolve(result.E_x), _resolve(result.E_tau), excess,
-                           per_target, clearance=clearance)
+                           per_target, clearance=clearance, motion=motion)
 
 
 def _collisions(check: PostureCheck, q: np.ndarray) -> tuple[tuple[str, str, float], ...]:

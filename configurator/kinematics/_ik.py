@@ -26,6 +26,12 @@ in :mod:`configurator._lm`, compiled once per joint count):
    the other targets (a neighbouring target's branch is usually free here too), then fresh
    pseudo-random ones. Where still none is free, the least penetrating result is kept and its
    depth reported (``IKSolution.collision``).
+5. **Sequence** (``sequence``, for a task whose targets are visited in order): every target is
+   solved once more (accuracy steps) from its neighbours' chosen postures; from the second
+   target on, the choice is made again among the results as accurate as step 3's choice (and,
+   where that one is collision-free, free too): the one nearest in joint space (Euclidean, rad)
+   to the previous target's chosen posture, so that the arm does not flip its elbow between two
+   near targets when a near posture exists. The first target keeps its choice.
 
 Reachability is the caller's business: judge it by the returned errors, never by a status.
 
@@ -73,6 +79,7 @@ class IKOptions:
         torque_starts: distinct accurate postures per target that get the torque phase.
         retry_starts: more starts for a target whose results all collide (step 4); 0 disables.
         seed: of the pseudo-random start postures (results are deterministic).
+        sequence: step 5, the targets as an ordered sequence (off: each target on its own).
     """
 
     starts: int = 8
@@ -87,6 +94,7 @@ class IKOptions:
     torque_starts: int = 2
     retry_starts: int = 16
     seed: int = 0
+    sequence: bool = False
 
 
 @dataclass(frozen=True)
@@ -246,6 +254,12 @@ def solve_ik(chain: SerialChain, targets: list[Target], options: IKOptions = IKO
             # hide an accurate free result of the retry.
             chosen, collision = _collision_free(pool, _choose(pool, T, options.tolerance, regularise), T,
                                                 options.tolerance, regularise, posture_check)
+    if options.sequence and T > 1:
+        # Each target also from its neighbours' chosen postures: the near branch may be one no
+        # fixed start reaches.
+        near = _neighbours(n, oriented, pool["q"][chosen], ref, [params, lo, hi], options)
+        pool = {key: np.concatenate([pool[key], near[key]]) for key in pool}
+        chosen = _in_sequence(pool, chosen, collision, options.tolerance, posture_check)
     R = pool["R"][chosen].reshape(T, 3, 3).transpose(0, 2, 1)  # column-major in, rows out
     error = np.linalg.norm(pool["p"][chosen] - ref[0:3].T, axis=1)
     return IKSolution(pool["q"][chosen], pool["p"][chosen], R, error, _orientation_error(R, targets),
@@ -292,6 +306,35 @@ def _collision_free(pool: dict[str, np.ndarray], chosen: np.ndarray, T: int, tol
             j = int(np.argmin(np.where(mine, depth_rows, np.inf)))
             chosen[k], depth[k] = rows[j], depth_rows[j]
     return chosen, depth
+
+
+def _neighbours(n: int, oriented: bool, q: np.ndarray, ref: np.ndarray, shared: list,
+                options: IKOptions) -> dict[str, np.ndarray]:
+    """Pool rows: target k solved (accuracy steps) from the chosen postures ``q`` (T, N) of
+    targets k - 1 and k + 1."""
+    T = q.shape[0]
+    target = np.concatenate([np.arange(1, T), np.arange(0, T - 1)])
+    start = np.concatenate([q[:-1], q[1:]])
+    out = _run((n, oriented, "plain", (options.iterations,)), target.size, start.T, ref[:, target], shared)
+    out["target"] = target
+    out["torque"] = np.linalg.norm(out["tau"], axis=1)
+    return out
+
+
+def _in_sequence(pool: dict[str, np.ndarray], chosen: np.ndarray, collision: np.ndarray, tolerance: float,
+                 posture_check: PostureCheckFn | None) -> np.ndarray:
+    """Step 5 of the module docstring: per target from the second on, the pool index of the
+    result nearest the previous target's chosen posture among those as accurate as ``chosen``
+    (and free where ``chosen`` is)."""
+    rho = np.where(np.isnan(pool["rho"]), np.inf, pool["rho"])
+    out = chosen.copy()
+    for k in range(1, chosen.size):
+        rows = np.flatnonzero((pool["target"] == k) & (rho <= rho[chosen[k]] + tolerance))
+        if posture_check is not None and collision[k] == 0.0 and rows.size > 1:
+            rows = rows[np.asarray(posture_check(pool["q"][rows]), dtype=float) == 0.0]
+        if rows.size:
+            out[k] = rows[int(np.argmin(np.linalg.norm(pool["q"][rows] - pool["q"][out[k - 1]], axis=1)))]
+    return out
 
 
 def _choose(pool: dict[str, np.ndarray], T: int, tolerance: float, by_torque: bool) -> np.ndarray:

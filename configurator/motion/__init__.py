@@ -5,6 +5,7 @@ A stage between kinematics and evaluation: it knows the grammar's collision mode
 nothing of the IK, Optuna or the outputs.
 """
 
+from ._plan import MotionPlan, PlanOptions, plan_motion
 from ._segment import SPACING, SegmentCheck, joint_radii
 
-__all__ = ["SPACING", "SegmentCheck", "joint_radii"]
+__all__ = ["SPACING", "MotionPlan", "PlanOptions", "SegmentCheck", "joint_radii", "plan_motion"]

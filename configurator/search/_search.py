@@ -111,6 +111,8 @@ class Objective:
         if not result.ok:
             raise CandidateFailed(result.reason)
         trial.set_constraint("overlap", result.violation)
+        if self.task.motion is not None:  # [motion]: the least penetration on the way, 0 when free
+            trial.set_constraint("motion", result.motion_violation)
         if self.task.within_rating:
             trial.set_constraint("rating", result.rating_excess)
         return result.e_x, result.e_tau
