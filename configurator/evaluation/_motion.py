@@ -56,15 +56,9 @@ class MotionResult:
 
 def samples(check: PostureCheck, waypoints: tuple[tuple[tuple[float, ...], ...], ...]) -> list[np.ndarray]:
     """Per segment the (P, N) checked postures [rad] along its waypoints, ends included."""
-    from ..motion import SegmentCheck
+    from ..motion import path_samples
 
-    seg = SegmentCheck(check)
-    out = []
-    for w in waypoints:
-        w = np.asarray(w, float)
-        parts = [seg.samples(w[i], w[i + 1])[(1 if i else 0):] for i in range(w.shape[0] - 1)]
-        out.append(np.vstack(parts))
-    return out
+    return [path_samples(check.chain, np.asarray(w, float)) for w in waypoints]
 
 
 def motion_of(check: PostureCheck, q: np.ndarray, stops: tuple[int, ...]) -> MotionResult:

@@ -6,6 +6,7 @@ nothing of the IK, Optuna or the outputs.
 """
 
 from ._plan import MotionPlan, PlanOptions, plan_motion
-from ._segment import SPACING, SegmentCheck, joint_radii
+from ._segment import SPACING, SegmentCheck, joint_radii, path_samples, segment_samples
 
-__all__ = ["SPACING", "MotionPlan", "PlanOptions", "SegmentCheck", "joint_radii", "plan_motion"]
+__all__ = ["SPACING", "MotionPlan", "PlanOptions", "SegmentCheck", "joint_radii", "path_samples", "plan_motion",
+           "segment_samples"]

@@ -58,6 +58,23 @@ def joint_radii(chain: SerialChain) -> np.ndarray:
     return radii
 
 
+def segment_samples(radii: np.ndarray, q_a: np.ndarray, q_b: np.ndarray, spacing: float = SPACING) -> np.ndarray:
+    """(n + 1, N) postures [rad] at ``n`` equal steps from ``q_a`` to ``q_b`` (both included),
+    ``n = max(1, ceil(sum_j |dq_j| radii_j / spacing))``: the module docstring's bound."""
+    q_a, q_b = np.asarray(q_a, float), np.asarray(q_b, float)
+    n = max(1, math.ceil(float(np.abs(q_b - q_a) @ radii) / spacing - 1e-12))
+    s = np.linspace(0.0, 1.0, n + 1)
+    return q_a[None] + s[:, None] * (q_b - q_a)[None]
+
+
+def path_samples(chain: SerialChain, waypoints: np.ndarray, spacing: float = SPACING) -> np.ndarray:
+    """(P, N) the checked postures [rad] along straight edges between ``waypoints`` (K, N),
+    every waypoint included once."""
+    radii, w = joint_radii(chain), np.asarray(waypoints, float)
+    parts = [segment_samples(radii, w[i], w[i + 1], spacing)[(1 if i else 0):] for i in range(w.shape[0] - 1)]
+    return np.vstack(parts) if parts else w.copy()
+
+
 class SegmentCheck:
     """Collisions of one design along straight joint-space segments.
 
@@ -78,13 +95,11 @@ class SegmentCheck:
 
     def steps(self, q_a: np.ndarray, q_b: np.ndarray) -> int:
         """Equal steps (>= 1) so that no point moves more than ``spacing`` in one."""
-        return max(1, math.ceil(self.travel(q_a, q_b) / self.spacing - 1e-12))
+        return self.samples(q_a, q_b).shape[0] - 1
 
     def samples(self, q_a: np.ndarray, q_b: np.ndarray) -> np.ndarray:
         """(steps + 1, N) postures [rad] from ``q_a`` to ``q_b``, both included."""
-        q_a, q_b = np.asarray(q_a, float), np.asarray(q_b, float)
-        s = np.linspace(0.0, 1.0, self.steps(q_a, q_b) + 1)
-        return q_a[None] + s[:, None] * (q_b - q_a)[None]
+        return segment_samples(self.radii, q_a, q_b, self.spacing)
 
     def excess(self, q_a: np.ndarray, q_b: np.ndarray, *, stop: bool = True) -> float:
         """[m] the deepest penetration beyond the allowances at the segment's checked postures,

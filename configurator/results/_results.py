@@ -64,9 +64,15 @@ def _design_files(run_dir: Path, task: Task, grammar: Grammar, record: TrialReco
     files = {f"{stem}.urdf.xacro": document, f"{stem}.urdf": expand_xacro(document),
              f"{stem}.md": assembly_instructions(document, title=f"{task.name}: trial {record.number}",
                                                  postures=postures)}
+    motion = {}
+    if record.result.motion is not None:  # [motion]: the motion through the targets
+        from ._motion_file import motion_csv, motion_json
+
+        files[f"{stem}.motion.csv"] = motion_csv(assembly.chain(), record.result.motion)
+        motion = {"motion": motion_json(record.result.motion, f"{stem}.motion.csv")}
     for rel, text in files.items():
         write_atomic(run_dir / rel, text)
-    return {"xacro": f"{stem}.urdf.xacro", "urdf": f"{stem}.urdf", "instructions": f"{stem}.md"}
+    return {"xacro": f"{stem}.urdf.xacro", "urdf": f"{stem}.urdf", "instructions": f"{stem}.md", **motion}
 
 
 def pareto_json(run_dir: Path, task: Task, grammar: Grammar, rows: list[TrialRecord]) -> dict[str, Any]:

@@ -8,6 +8,7 @@ sums against ``e_x`` and ``e_tau``; ``|tau| <= effort`` (the URDF's rated torque
 ``within_rating``; and the collision pairs (:mod:`._urdf_parts`) and the environment written in
 ``pareto.json`` with coal's signed distances: no pair may penetrate beyond its allowance, and the
 least distance plus allowance over all postures must equal the reported ``clearance``.
+With ``[motion]``, the design's motion file too (:mod:`._motion`).
 Everything must agree to :data:`TOLERANCE`.
 """
 
@@ -24,6 +25,7 @@ import numpy as np
 
 from .._errors import ConfiguratorError
 from .._files import PARETO_NAME
+from ._motion import verify_motion
 from ._urdf_parts import PartTree, part_tree
 
 TOLERANCE = 1e-6  #: [m], [N m], [rad]: the largest disagreement that passes
@@ -147,6 +149,7 @@ def verify_design(run_dir: Path, design: dict[str, Any], joint_overlap: float, e
     expected = math.inf if reported_clearance is None else float(reported_clearance)
     if not (math.isinf(expected) and math.isinf(clearance)) and not abs(expected - clearance) <= TOLERANCE:
         problems.append(f"clearance {expected:.6g} m reported, {clearance:.6g} m from the URDF")
+    problems += verify_motion(run_dir, design, joint_overlap, environment)  # [motion]: the motion file
     return DesignCheck(int(design["trial"]), len(design["targets"]), tuple(problems), clearance)
 
 

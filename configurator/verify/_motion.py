@@ -1,0 +1,141 @@
+"""Re-derive a design's motion (``designs/trial-<n>.motion.csv``) with pinocchio and coal only,
+from its URDF, the run's task copy (the visiting order) and ``pareto.json``.
+
+Checked: the segments are the task's stops in order (``[motion] return`` adds the way back);
+each segment starts and ends at the reported target postures; every sample within the URDF's
+joint limits; between consecutive samples no corner of any collision box moves more than
+:data:`SPACING` (pinocchio's placements; a box's farthest-moving point is a corner); the end
+effector column is pinocchio's; no sample collides (coal, the rules of :mod:`._verify`); the
+least clearance and the joint-space length are the reported ones.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+SPACING = 0.005  #: [m] written here, not imported: the rule verify holds the motion to
+_SIGNS = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float)
+
+
+def stops_of(run_dir: Path, targets: int) -> list[int] | None:
+    """The visiting order the run's task copy asks for; None without ``[motion]``."""
+    task = json.loads((run_dir / "task.json").read_text())
+    if "motion" not in task:
+        return None
+    back = bool(task["motion"].get("return", False))
+    return list(range(targets)) + ([0] if back and targets > 1 else [])
+
+
+def verify_motion(run_dir: Path, design: dict[str, Any], joint_overlap: float, environment: dict[str, Any]) -> list[str]:
+    """Problems with a design's motion ([] when it agrees, or when the task has no [motion])."""
+    if "motion" not in design and not (run_dir / "task.json").is_file():
+        return []  # a run folder from before task copies: no [motion] then
+    stops = stops_of(run_dir, len(design["targets"]))
+    if stops is None:
+        return [] if "motion" not in design else ["a motion is reported but the task copy has no [motion]"]
+    if "motion" not in design:
+        return ["the task has [motion] but pareto.json reports no motion"]
+    import coal
+    import pinocchio as pin
+
+    from ._urdf_parts import part_tree
+    from ._verify import TOLERANCE, _Environment, _point_box, _signed_distance
+
+    reported = design["motion"]
+    problems: list[str] = []
+    if reported["stops"] != stops:
+        problems.append(f"motion stops {reported['stops']} reported, the task copy gives {stops}")
+    urdf = run_dir / design["urdf"]
+    model = pin.buildModelFromUrdf(str(urdf))
+    geom = pin.buildGeomFromUrdf(model, str(urdf), pin.GeometryType.COLLISION)
+    data, gdata = model.createData(), pin.GeometryData(geom)
+    tree = part_tree(urdf)
+    env = _Environment(environment, design.get("surface_z"))
+    ee, base_frame = model.getFrameId("end_effector"), model.getFrameId(tree.base)
+    links = [model.frames[g.parentFrame].name for g in geom.geometryObjects]
+    shapes = [g.geometry for g in geom.geometryObjects]
+    pairs = [(i, j, tree.allowance(links[i], links[j], joint_overlap))
+             for i in range(len(links)) for j in range(i + 1, len(links))]
+    pairs = [(i, j, a) for i, j, a in pairs if a is not None]
+    on_surface = [(i, tree.allowance(tree.base, links[i], joint_overlap)) for i in range(len(links)) if links[i] != tree.base]
+    on_surface = [(i, 0.0 if a is None else a) for i, a in on_surface]
+    names = list(design["targets"][0]["q"])
+
+    with open(run_dir / reported["file"], newline="") as f:
+        rows = list(csv.DictReader(f))
+    by_segment: dict[int, list[dict[str, str]]] = {}
+    for row in rows:
+        by_segment.setdefault(int(row["segment"]), []).append(row)
+    if sorted(by_segment) != list(range(len(stops) - 1)):
+        problems.append(f"motion segments {sorted(by_segment)}, the task's stops {stops} need 0 .. {len(stops) - 2}")
+        return problems
+
+    def q_of(row: dict[str, str]) -> np.ndarray:
+        q = np.zeros(model.nq)
+        for name in names:
+            q[model.joints[model.getJointId(name)].idx_q] = float(row[name])
+        return q
+
+    def target_q(k: int) -> np.ndarray:
+        return q_of({n: str(v) for n, v in design["targets"][k]["q"].items()})
+
+    clearance, length = math.inf, 0.0
+    lo, hi = model.lowerPositionLimit, model.upperPositionLimit
+    for seg, seg_rows in sorted(by_segment.items()):
+        where = f"motion segment {seg}"
+        Q = np.array([q_of(r) for r in seg_rows])
+        s = np.array([float(r["s"]) for r in seg_rows])
+        if np.max(np.abs(Q[0] - target_q(stops[seg])), initial=0) > TOLERANCE:
+            problems.append(f"{where}: does not start at target {stops[seg]}'s posture")
+        if np.max(np.abs(Q[-1] - target_q(stops[seg + 1])), initial=0) > TOLERANCE:
+            problems.append(f"{where}: does not end at target {stops[seg + 1]}'s posture")
+        if s[0] != 0.0 or s[-1] != 1.0 or np.any(np.diff(s) < 0.0):
+            problems.append(f"{where}: s must rise from 0 to 1")
+        length += float(np.sum(np.linalg.norm(np.diff(Q, axis=0), axis=1)))
+        previous = None
+        for p, (q, row) in enumerate(zip(Q, seg_rows)):
+            at = f"{where} sample {p}"
+            if np.any(q < lo - TOLERANCE) or np.any(q > hi + TOLERANCE):
+                problems.append(f"{at}: q outside the URDF joint limits")
+            pin.framesForwardKinematics(model, data, q)
+            pin.updateGeometryPlacements(model, data, geom, gdata, q)
+            xyz = np.array([float(row[k]) for k in ("ee_x", "ee_y", "ee_z")])
+            if np.linalg.norm(xyz - data.oMf[ee].translation) > TOLERANCE:
+                problems.append(f"{at}: end effector {np.round(xyz, 6).tolist()} written, the URDF gives "
+                                f"{np.round(data.oMf[ee].translation, 6).tolist()} m")
+            corners = np.array([(M.rotation @ (g.geometry.halfSide * _SIGNS).T).T + M.translation
+                                for g, M in zip(geom.geometryObjects, gdata.oMg)])
+            if previous is not None:
+                moved = float(np.max(np.linalg.norm(corners - previous, axis=2), initial=0.0))
+                if moved > SPACING + TOLERANCE:
+                    problems.append(f"{at}: a box corner moves {1000 * moved:.2f} mm from the previous sample "
+                                    f"(at most {1000 * SPACING:g} mm)")
+            previous = corners
+            placed = [coal.Transform3s(M.rotation, M.translation) for M in gdata.oMg]
+            values = [(_signed_distance(shapes[i], placed[i], shapes[j], placed[j]) + a, f"{links[i]} and {links[j]}")
+                      for i, j, a in pairs]
+            for name, box, size, R, pos in env.obstacles:
+                T = coal.Transform3s(R, pos)
+                values += [(_signed_distance(shapes[i], placed[i], box, T), f"{links[i]} and {name}")
+                           for i in range(len(links))]
+                if tree.base not in links:
+                    values.append((_point_box(data.oMf[base_frame].translation, size, R, pos), f"{tree.base} and {name}"))
+            if env.surface is not None:
+                values += [(_signed_distance(shapes[i], placed[i], env.surface, coal.Transform3s()) + a,
+                            f"{links[i]} and the surface") for i, a in on_surface]
+            for value, what in values:
+                if value < -TOLERANCE:
+                    problems.append(f"{at}: {what} collide, {1000 * -value:.3f} mm beyond the allowance")
+            clearance = min([clearance] + [v for v, _ in values])
+    expected = math.inf if reported.get("clearance") is None else float(reported["clearance"])
+    if not (math.isinf(expected) and math.isinf(clearance)) and not abs(expected - clearance) <= TOLERANCE:
+        problems.append(f"motion clearance {expected:.6g} m reported, {clearance:.6g} m from the URDF")
+    if abs(length - float(reported["length"])) > TOLERANCE * max(1.0, length):
+        problems.append(f"motion length {reported['length']:.9g} rad reported, {length:.9g} rad from the file")
+    return problems

@@ -1,0 +1,136 @@
+"""A [motion] run's outputs: a motion file per front design, motion fields in pareto.json, and
+``configurator verify`` that re-derives them with pinocchio and coal and fails on doctored files."""
+
+from __future__ import annotations
+
+import csv
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from configurator.cli._cli import main
+from configurator.verify._verify import verify_run
+
+ROOT = Path(__file__).resolve().parents[2]
+SPACING = 0.005
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("pp") / "run"
+    assert main(["solve", str(ROOT / "examples" / "pick_place.toml"), "--trials", "150", "--out", str(out), "--quiet",
+                 "--no-recording"]) == 0
+    return out
+
+
+def _front(run: Path) -> list[dict]:
+    return json.loads((run / "pareto.json").read_text())["designs"]
+
+
+def _rows(path: Path) -> tuple[list[str], list[list[str]]]:
+    with open(path, newline="") as f:
+        rows = list(csv.reader(f))
+    return rows[0], rows[1:]
+
+
+def _write(path: Path, header: list[str], rows: list[list[str]]) -> None:
+    with open(path, "w", newline="") as f:
+        csv.writer(f, lineterminator="\n").writerows([header, *rows])
+
+
+def _pinocchio(run: Path, design: dict):
+    import pinocchio as pin
+
+    urdf = str(run / design["urdf"])
+    model = pin.buildModelFromUrdf(urdf)
+    geom = pin.buildGeomFromUrdf(model, urdf, pin.GeometryType.COLLISION)
+    return pin, model, model.createData(), geom, pin.GeometryData(geom)
+
+
+def test_every_front_design_has_its_motion(run: Path) -> None:
+    front = _front(run)
+    assert front
+    for d in front:
+        header, rows = _rows(run / d["motion"]["file"])
+        names = list(d["targets"][0]["q"])
+        assert header == ["segment", "s", *names, "ee_x", "ee_y", "ee_z"]
+        assert d["motion"]["stops"] == [0, 1, 0]
+        assert sorted({int(r[0]) for r in rows}) == [0, 1]
+        q = np.array([[float(v) for v in r[2:2 + len(names)]] for r in rows])
+        # the reported length is the file's joint-space length, segment by segment
+        seg = np.array([int(r[0]) for r in rows])
+        length = sum(np.sum(np.linalg.norm(np.diff(q[seg == k], axis=0), axis=1)) for k in (0, 1))
+        assert d["motion"]["length"] == pytest.approx(length, rel=1e-9, abs=1e-12)
+        assert d["motion"]["clearance"] is None or d["motion"]["clearance"] >= 0.0
+    assert any(d["motion"]["planned_segments"] > 0 for d in front)  # the board blocks the straight way
+
+
+def test_verify_agrees_with_the_run(run: Path) -> None:
+    checks = verify_run(run)
+    assert checks and all(not c.problems for c in checks), [c.problems for c in checks]
+
+
+def _doctored(run: Path, tmp_path: Path) -> tuple[Path, dict]:
+    copy = tmp_path / "run"
+    shutil.copytree(run, copy)
+    design = max(_front(copy), key=lambda d: len(_rows(copy / d["motion"]["file"])[1]))
+    return copy, design
+
+
+def test_verify_fails_on_a_sample_moved_into_the_board(run: Path, tmp_path: Path) -> None:
+    import coal
+
+    copy, design = _doctored(run, tmp_path)
+    pin, model, data, geom, gdata = _pinocchio(copy, design)
+    board = json.loads((copy / "pareto.json").read_text())["environment"]["obstacles"][0]
+    box, T = coal.Box(*board["size"]), coal.Transform3s(np.array(board["rotation"]), np.array(board["position"]))
+    rng = np.random.default_rng(0)
+    for _ in range(5000):  # a posture that puts some part into the board (coal's judgement)
+        q = model.lowerPositionLimit + rng.uniform(size=model.nq) * (model.upperPositionLimit - model.lowerPositionLimit)
+        pin.updateGeometryPlacements(model, data, geom, gdata, q)
+        if any(coal.distance(g.geometry, coal.Transform3s(M.rotation, M.translation), box, T, coal.DistanceRequest(),
+                             coal.DistanceResult()) < -0.01 for g, M in zip(geom.geometryObjects, gdata.oMg)):
+            break
+    else:
+        pytest.fail("no posture into the board found")
+    pin.framesForwardKinematics(model, data, q)
+    header, rows = _rows(copy / design["motion"]["file"])
+    k = len(rows) // 2
+    n = model.nq
+    rows[k] = [rows[k][0], rows[k][1], *map(repr, q.tolist()),
+               *map(repr, data.oMf[model.getFrameId("end_effector")].translation.tolist())]
+    _write(copy / design["motion"]["file"], header, rows)
+    problems = [p for c in verify_run(copy) if c.trial == design["trial"] for p in c.problems]
+    assert any(f"sample {k - sum(1 for r in rows[:k] if r[0] != rows[k][0])}:" in p and "board collide" in p
+               for p in problems), problems
+    assert n == len(design["targets"][0]["q"])
+
+
+def test_verify_fails_on_samples_dropped(run: Path, tmp_path: Path) -> None:
+    copy, design = _doctored(run, tmp_path)
+    pin, model, data, geom, gdata = _pinocchio(copy, design)
+    header, rows = _rows(copy / design["motion"]["file"])
+    n = model.nq
+    signs = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float)
+
+    def corners(row: list[str]) -> np.ndarray:
+        pin.updateGeometryPlacements(model, data, geom, gdata, np.array([float(v) for v in row[2:2 + n]]))
+        return np.array([(M.rotation @ (g.geometry.halfSide * signs).T).T + M.translation
+                         for g, M in zip(geom.geometryObjects, gdata.oMg)])
+
+    C = [corners(r) for r in rows]
+    # The spacing is a bound: the real steps are shorter, so one dropped sample may still leave
+    # its neighbours within 5 mm. Drop the fewest consecutive samples that break it (measured here).
+    for m in range(1, 10):
+        gap = [np.max(np.linalg.norm(C[i + m] - C[i - 1], axis=2)) if rows[i - 1][0] == rows[i + m][0] else 0.0
+               for i in range(1, len(rows) - m)]
+        i = 1 + int(np.argmax(gap))
+        if gap[i - 1] > SPACING:
+            break
+    assert gap[i - 1] > SPACING and m <= 3
+    _write(copy / design["motion"]["file"], header, rows[:i] + rows[i + m:])
+    problems = [p for c in verify_run(copy) if c.trial == design["trial"] for p in c.problems]
+    assert any("a box corner moves" in p for p in problems), problems
