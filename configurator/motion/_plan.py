@@ -145,8 +145,13 @@ def _branch(tree, index: int) -> list[np.ndarray]:
 
 
 def _shortcut(segment: SegmentCheck, path: np.ndarray, rng: np.random.Generator, tries: int) -> np.ndarray:
-    """The path with points left out wherever the straight edge past them is free."""
-    points = list(path)
+    """The path with points left out wherever the straight edge past them is free: greedily
+    from the start (to the farthest point it sees straight), then between random pairs."""
+    points, i = [path[0]], 0
+    while i < len(path) - 1:
+        j = next(j for j in range(len(path) - 1, i, -1) if j == i + 1 or segment.free(path[i], path[j]))
+        points.append(path[j])
+        i = j
     for _ in range(tries):
         if len(points) <= 2:
             break

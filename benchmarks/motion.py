@@ -1,0 +1,146 @@
+"""The cost of [motion], and what a front found without it would meet on the way.
+
+1. Evaluation time per design: the designs of a [motion] run (examples/pick_place.toml by
+   default) evaluated with the task's [motion] and with the same task without it, in the same
+   run, interleaved (median of ``--repeat`` passes each).
+2. The front of the task without [motion] (a run folder, ``--static``): for each design, does
+   the straight joint motion through its target postures (in file order, and back) collide, and
+   does the planner find a collision-free one?
+3. ``--base DIR``: a static task's (lighting) evaluation time with the code in DIR (e.g. an
+   ``git archive`` of the commit before [motion]) against this code, same designs, same run.
+
+    .venv/bin/python benchmarks/motion.py --run runs/pick_place --static runs/pick_place_static
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import subprocess
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+if __name__ == "__main__":
+    sys.path.insert(0, str(ROOT))
+
+
+def _designs(run: Path, limit: int):
+    from configurator.results._task_copy import read_task_copy
+    from configurator.search._search import ATTR_DESIGN
+    from configurator.evaluation._design import Design
+    import optuna
+
+    task, _ = read_task_copy(run)
+    study = optuna.load_study(study_name=task.name, storage=optuna.storages.JournalStorage(
+        optuna.storages.journal.JournalFileBackend(str(run / "study.journal"))))
+    seen, out = set(), []
+    for t in study.get_trials(deepcopy=False):
+        if ATTR_DESIGN in t.user_attrs:
+            d = Design.from_json(t.user_attrs[ATTR_DESIGN])
+            if d.key() not in seen:
+                seen.add(d.key())
+                out.append(d)
+    return task, out[:limit]
+
+
+def _time(grammar, task, designs, repeat: int) -> list[float]:
+    from configurator.evaluation._candidate import evaluate_design
+
+    per = []
+    for _ in range(repeat):
+        started = time.perf_counter()
+        for d in designs:
+            evaluate_design(grammar, task, d)
+        per.append((time.perf_counter() - started) / len(designs))
+    return per
+
+
+def cost(run: Path, limit: int, repeat: int) -> None:
+    from grammar import Grammar, load_catalog
+
+    task, designs = _designs(run, limit)
+    grammar = Grammar(load_catalog(task.catalog_path))
+    static = replace(task, motion=None)
+    with_motion, without = [], []
+    for _ in range(repeat):  # interleaved: the machine's load hits both alike
+        with_motion += _time(grammar, task, designs, 1)
+        without += _time(grammar, static, designs, 1)
+    a, b = statistics.median(with_motion), statistics.median(without)
+    print(f"evaluation per design, {len(designs)} designs of {run}: with [motion] {1e3 * a:.1f} ms, "
+          f"without {1e3 * b:.1f} ms, ratio {a / b:.2f}")
+
+
+def front_on_the_way(static_run: Path) -> None:
+    from configurator.evaluation._candidate import build, posture_check
+    from configurator.evaluation._design import Design
+    from configurator.motion import SegmentCheck, plan_motion
+    from configurator.results._task_copy import read_task_copy
+    from grammar import Grammar, load_catalog
+
+    task, _ = read_task_copy(static_run)
+    grammar = Grammar(load_catalog(task.catalog_path))
+    front = json.loads((static_run / "pareto.json").read_text())["designs"]
+    collide = blocked = 0
+    for d in front:
+        asm = build(grammar, Design.from_json(d["design"]))
+        chain = asm.chain().with_payload(task.payload)
+        seg = SegmentCheck(posture_check(asm, chain, task.environment))
+        names = [j.name for j in chain.joints]
+        q = np.array([[t["q"][n] for n in names] for t in d["targets"]])
+        stops = list(range(len(q))) + [0]
+        hits = [seg.excess(q[a], q[b], stop=False) for a, b in zip(stops[:-1], stops[1:])]
+        plan = plan_motion(seg, q[stops])
+        collide += any(h > 0 for h in hits)
+        blocked += not plan.ok
+        print(f"  trial {d['trial']}: e_x {d['e_x']:.4f} m, e_tau {d['e_tau']:.3f} N m, straight motion "
+              f"{'collides (deepest ' + format(1e3 * max(hits), '.1f') + ' mm)' if max(hits) > 0 else 'free'}, "
+              f"planned {'free' if plan.ok else 'none found'}")
+    print(f"front of {static_run} (no [motion]): {len(front)} designs, {collide} collide on the straight way "
+          f"(in order and back), {blocked} with no collision-free motion found")
+
+
+def base_comparison(base: Path, run: Path, limit: int, repeat: int) -> None:
+    """Lighting evaluation time with the code at ``base`` against this code (subprocesses,
+    alternating)."""
+    code = ("import sys, statistics; sys.path.insert(0, {root!r}); sys.argv=['x'];"
+            "from benchmarks.motion import _designs, _time; from grammar import Grammar, load_catalog;"
+            "t, d = _designs(__import__('pathlib').Path({run!r}), {limit});"
+            "print(statistics.median(_time(Grammar(load_catalog(t.catalog_path)), t, d, {repeat})))")
+    times: dict[str, list[float]] = {"base": [], "this": []}
+    for _ in range(3):
+        for name, path in (("base", base), ("this", ROOT)):
+            script = code.format(root=str(path), run=str(run), limit=limit, repeat=repeat)
+            env = {"PYTHONPATH": f"{path}:{ROOT}", "PATH": "/usr/bin:/bin"}
+            out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, env=env, check=True,
+                                 cwd=str(path))
+            times[name].append(float(out.stdout.strip().splitlines()[-1]))
+    a, b = statistics.median(times["this"]), statistics.median(times["base"])
+    print(f"static task ({run}), {limit} designs: this code {1e3 * a:.2f} ms a design, before [motion] "
+          f"{1e3 * b:.2f} ms, ratio {a / b:.3f}")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--run", type=Path, help="a [motion] run folder (its designs are evaluated)")
+    parser.add_argument("--static", type=Path, help="a run folder of the same task without [motion]")
+    parser.add_argument("--base", type=Path, help="a source tree of the code before [motion]")
+    parser.add_argument("--lighting", type=Path, help="a lighting run folder for --base")
+    parser.add_argument("--designs", type=int, default=60)
+    parser.add_argument("--repeat", type=int, default=3)
+    args = parser.parse_args()
+    if args.run:
+        cost(args.run, args.designs, args.repeat)
+    if args.static:
+        front_on_the_way(args.static)
+    if args.base and args.lighting:
+        base_comparison(args.base, args.lighting, args.designs, args.repeat)
+
+
+if __name__ == "__main__":
+    main()
