@@ -26,6 +26,8 @@ of E_x, step n + 1 the opening design, where the viewer comes to rest):
   ``front/current`` rings the trial at the cursor and ``front/current_label`` names it, up and
   to the right of it, in the space it dominates (no front design there).
 - ``history/e_x``, ``history/e_tau``, ``history/hypervolume``: time series on ``trial``.
+- ``world/motion/...``: with ``[motion]``, the opening design's motion on the ``motion``
+  timeline (``_motion``), shown in a tab "motion" after the target postures.
 
 The layout shows one posture at a time: one 3D view per target, as tabs, all with the same
 camera framed on the targets and the opening design. Labels are off (names on hover).
@@ -108,7 +110,15 @@ def posture_view(k: int, eye: rrb.EyeControls3D | None) -> rrb.Spatial3DView:
     return rrb.Spatial3DView(origin=WORLD, contents=contents, name=f"target {k}", eye_controls=eye)
 
 
-def blueprint(targets: int, eye: rrb.EyeControls3D | None = None, timeline: str = PARETO_TIMELINE) -> rrb.Blueprint:
+def motion_view(eye: rrb.EyeControls3D | None) -> rrb.Spatial3DView:
+    """The 3D view of the opening design's motion (``_motion``): the scene, the parts at the
+    ``motion`` timeline's cursor and the end effector's path."""
+    contents = [f"+ /{TARGETS}", f"+ /{BASE_REGION}", f"+ /{ENVIRONMENT}/**", "+ /world/motion/**"]
+    return rrb.Spatial3DView(origin=WORLD, contents=contents, name="motion", eye_controls=eye)
+
+
+def blueprint(targets: int, eye: rrb.EyeControls3D | None = None, timeline: str = PARETO_TIMELINE,
+              motion: bool = False) -> rrb.Blueprint:
     """The default layout, on ``timeline`` (it comes to rest on its last time, see :func:`time_panel`).
 
     Left: the candidate, one tab per target posture. Right: the front (every candidate up to the
@@ -135,7 +145,8 @@ def blueprint(targets: int, eye: rrb.EyeControls3D | None = None, timeline: str 
         rrb.TimeSeriesView(origin=HISTORY_HYPERVOLUME, name="hypervolume / reference box"),
         name="history",
     )
-    postures = rrb.Tabs(*[posture_view(k, eye) for k in range(1, max(targets, 1) + 1)], active_tab=0, name="postures")
+    views = [posture_view(k, eye) for k in range(1, max(targets, 1) + 1)] + ([motion_view(eye)] if motion else [])
+    postures = rrb.Tabs(*views, active_tab=0, name="postures")
     documents = rrb.Tabs(rrb.TextDocumentView(origin=INSTRUCTIONS, name="Candidate"),
                          rrb.TextDocumentView(origin=SUMMARY, name="Run summary"), active_tab=0)
     return rrb.Blueprint(

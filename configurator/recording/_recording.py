@@ -36,6 +36,7 @@ from . import _layout as L
 from ._documents import OPENING_RULE, candidate_summary, run_summary
 from ._static import SURFACE_NAME, log_static, surface_at_base, surface_extent
 from ._front import LABEL_OFFSET, RunningFront, Window, final_front, opening_design, reference_point, staircase
+from ._motion import has_motion, log_motion
 from ._spawn import spawn_or_warn
 from ._scene import (
     CURRENT_UI, FRONT_UI, GOAL_UI, LINE_UI, MARK_UI, POINT_UI, PARETO_TIMELINE, TIMELINE, _BASE_PACKED, _BOX_FILL,
@@ -267,7 +268,7 @@ def record_run(run_dir: Path, task: Task, grammar: Grammar, study: optuna.Study,
     rec = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id(task), send_properties=False)
     rec.set_log_time_enabled(False)
     layout = L.blueprint(len(task.targets), L.camera(framed_points(task, grammar, opening)),
-                         PARETO_TIMELINE if front else TIMELINE)
+                         PARETO_TIMELINE if front else TIMELINE, motion=has_motion(opening))
     try:
         url = spawn_or_warn() if spawn else None
         if url is not None:
@@ -284,6 +285,7 @@ def record_run(run_dir: Path, task: Task, grammar: Grammar, study: optuna.Study,
         for row in rows:
             recorder.add(row)
         recorder.flush()
+        log_motion(rec, task, grammar, opening)  # [motion]: on its own timeline
         rec.flush()
     except BaseException:
         rec.disconnect()

@@ -134,3 +134,32 @@ def test_verify_fails_on_samples_dropped(run: Path, tmp_path: Path) -> None:
     _write(copy / design["motion"]["file"], header, rows[:i] + rows[i + m:])
     problems = [p for c in verify_run(copy) if c.trial == design["trial"] for p in c.problems]
     assert any("a box corner moves" in p for p in problems), problems
+
+
+def test_the_recording_shows_the_opening_designs_motion(tmp_path: Path) -> None:
+    """The ``motion`` timeline holds one step per row of the recommended design's motion file;
+    at each, the boxes stand where pinocchio puts the URDF's collision boxes, and the end
+    effector's path is the file's."""
+    from rrdkit import read_rows
+
+    out = tmp_path / "run"
+    assert main(["solve", str(ROOT / "examples" / "pick_place.toml"), "--trials", "40", "--out", str(out),
+                 "--quiet"]) == 0
+    front = json.loads((out / "pareto.json").read_text())
+    design = next(d for d in front["designs"] if d["trial"] == front["recommended"]["trial"])
+    header, rows = _rows(out / design["motion"]["file"])
+    recorded = read_rows(out / "candidates.rrd", "motion")
+    parts = recorded["world/motion/parts"]
+    assert sorted(t for t in parts if t is not None) == list(range(len(rows)))
+    path = recorded["world/motion/ee_path"][None][0]
+    strip = np.array(path["LineStrips3D:strips"][0])
+    ee = np.array([[float(v) for v in r[-3:]] for r in rows])
+    assert np.allclose(strip, ee, atol=1e-6)
+    pin, model, data, geom, gdata = _pinocchio(out, design)
+    n = model.nq
+    for i in (0, len(rows) // 2, len(rows) - 1):
+        pin.updateGeometryPlacements(model, data, geom, gdata, np.array([float(v) for v in rows[i][2:2 + n]]))
+        expected = np.array(sorted(np.round(M.translation, 6).tolist() for M in gdata.oMg))
+        centres = parts[i][0]["Boxes3D:centers"]
+        got = np.array(sorted(np.round(np.array(centres, float), 6).tolist()))
+        assert got.shape == expected.shape and np.allclose(got, expected, atol=2e-6)
