@@ -163,3 +163,24 @@ def test_the_recording_shows_the_opening_designs_motion(tmp_path: Path) -> None:
         centres = parts[i][0]["Boxes3D:centers"]
         got = np.array(sorted(np.round(np.array(centres, float), 6).tolist()))
         assert got.shape == expected.shape and np.allclose(got, expected, atol=2e-6)
+
+
+def test_the_motion_is_a_constraint_and_the_run_resumes(run: Path, tmp_path: Path) -> None:
+    """Every trial of a [motion] study carries a 'motion' constraint, > 0 exactly where its
+    recorded motion is blocked; a resume replays the first trials (search/_reference.py)."""
+    import optuna
+
+    from configurator.search._search import result_of
+
+    study = optuna.load_study(study_name="pick_place", storage=optuna.storages.JournalStorage(
+        optuna.storages.journal.JournalFileBackend(str(run / "study.journal"))))
+    blocked = 0
+    for t in study.get_trials(states=(optuna.trial.TrialState.COMPLETE,)):
+        result = result_of(t.user_attrs)
+        assert t.constraints["motion"] == result.motion_violation
+        blocked += result.motion_violation > 0
+    assert blocked > 0
+    copy = tmp_path / "run"
+    shutil.copytree(run, copy, symlinks=True)  # the outputs are links into .outputs/ (results/_swap.py)
+    assert main(["solve", str(ROOT / "examples" / "pick_place.toml"), "--trials", "2", "--out", str(copy), "--quiet",
+                 "--no-recording"]) == 0
