@@ -15,7 +15,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import statistics
 import subprocess
 import sys
@@ -31,26 +30,19 @@ if __name__ == "__main__":
 
 
 def _designs(run: Path, limit: int):
-    from configurator.results._task_copy import read_task_copy
-    from configurator.search._search import ATTR_DESIGN
-    from configurator.evaluation._design import Design
-    import optuna
+    import configurator as cf
 
-    task, _ = read_task_copy(run)
-    study = optuna.load_study(study_name=task.name, storage=optuna.storages.JournalStorage(
-        optuna.storages.journal.JournalFileBackend(str(run / "study.journal"))))
+    opened = cf.open_run(run)
     seen, out = set(), []
-    for t in study.get_trials(deepcopy=False):
-        if ATTR_DESIGN in t.user_attrs:
-            d = Design.from_json(t.user_attrs[ATTR_DESIGN])
-            if d.key() not in seen:
-                seen.add(d.key())
-                out.append(d)
-    return task, out[:limit]
+    for record in opened.trials():
+        if record.design is not None and record.design.key() not in seen:
+            seen.add(record.design.key())
+            out.append(record.design)
+    return opened.task, out[:limit]
 
 
 def _time(grammar, task, designs, repeat: int) -> list[float]:
-    from configurator.evaluation._candidate import evaluate_design
+    from configurator import evaluate_design
 
     per = []
     for _ in range(repeat):
@@ -77,28 +69,26 @@ def cost(run: Path, limit: int, repeat: int) -> None:
 
 
 def front_on_the_way(static_run: Path) -> None:
-    from configurator.evaluation._candidate import build, posture_check
-    from configurator.evaluation._design import Design
+    import configurator as cf
     from configurator.motion import SegmentCheck, plan_motion
-    from configurator.results._task_copy import read_task_copy
-    from grammar import Grammar, load_catalog
+    from grammar import Grammar, PostureCheck, load_catalog
 
-    task, _ = read_task_copy(static_run)
+    opened = cf.open_run(static_run)
+    task = opened.task
     grammar = Grammar(load_catalog(task.catalog_path))
-    front = json.loads((static_run / "pareto.json").read_text())["designs"]
+    front = opened.front()
     collide = blocked = 0
     for d in front:
-        asm = build(grammar, Design.from_json(d["design"]))
+        asm = cf.build(grammar, d.design)
         chain = asm.chain().with_payload(task.payload)
-        seg = SegmentCheck(posture_check(asm, chain, task.environment))
-        names = [j.name for j in chain.joints]
-        q = np.array([[t["q"][n] for n in names] for t in d["targets"]])
+        seg = SegmentCheck(PostureCheck(asm, chain, task.environment))
+        q = np.array([t.q for t in d.result.targets])
         stops = list(range(len(q))) + [0]
         hits = [seg.excess(q[a], q[b], stop=False) for a, b in zip(stops[:-1], stops[1:])]
         plan = plan_motion(seg, q[stops])
         collide += any(h > 0 for h in hits)
         blocked += not plan.ok
-        print(f"  trial {d['trial']}: e_x {d['e_x']:.4f} m, e_tau {d['e_tau']:.3f} N m, straight motion "
+        print(f"  trial {d.trial}: e_x {d.e_x:.4f} m, e_tau {d.e_tau:.3f} N m, straight motion "
               f"{'collides (deepest ' + format(1e3 * max(hits), '.1f') + ' mm)' if max(hits) > 0 else 'free'}, "
               f"planned {'free' if plan.ok else 'none found'}")
     print(f"front of {static_run} (no [motion]): {len(front)} designs, {collide} collide on the straight way "
