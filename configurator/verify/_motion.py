@@ -15,7 +15,7 @@ import csv
 import json
 import math
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 
@@ -32,8 +32,13 @@ def stops_of(run_dir: Path, targets: int) -> list[int] | None:
     return list(range(targets)) + ([0] if back and targets > 1 else [])
 
 
-def verify_motion(run_dir: Path, design: dict[str, Any], joint_overlap: float, environment: dict[str, Any]) -> list[str]:
-    """Problems with a design's motion ([] when it agrees, or when the task has no [motion])."""
+def verify_motion(run_dir: Path, design: dict[str, Any], joint_overlap: float, env: Any,
+                  signed_distance: Callable[..., float], point_box: Callable[..., float], tolerance: float) -> list[str]:
+    """Problems with a design's motion ([] when it agrees, or when the task has no [motion]).
+
+    ``env`` (the fixed bodies as coal shapes), ``signed_distance``, ``point_box`` and
+    ``tolerance`` are :mod:`._verify`'s, passed in so that both hold one set of rules (and this
+    module does not import that one, which calls it)."""
     if "motion" not in design and not (run_dir / "task.json").is_file():
         return []  # a run folder from before task copies: no [motion] then
     stops = stops_of(run_dir, len(design["targets"]))
@@ -45,7 +50,8 @@ def verify_motion(run_dir: Path, design: dict[str, Any], joint_overlap: float, e
     import pinocchio as pin
 
     from ._urdf_parts import part_tree
-    from ._verify import TOLERANCE, _Environment, _point_box, _signed_distance
+
+    TOLERANCE, _signed_distance, _point_box = tolerance, signed_distance, point_box
 
     reported = design["motion"]
     problems: list[str] = []
@@ -56,7 +62,6 @@ def verify_motion(run_dir: Path, design: dict[str, Any], joint_overlap: float, e
     geom = pin.buildGeomFromUrdf(model, str(urdf), pin.GeometryType.COLLISION)
     data, gdata = model.createData(), pin.GeometryData(geom)
     tree = part_tree(urdf)
-    env = _Environment(environment, design.get("surface_z"))
     ee, base_frame = model.getFrameId("end_effector"), model.getFrameId(tree.base)
     links = [model.frames[g.parentFrame].name for g in geom.geometryObjects]
     shapes = [g.geometry for g in geom.geometryObjects]

@@ -149,7 +149,7 @@ def verify_design(run_dir: Path, design: dict[str, Any], joint_overlap: float, e
     expected = math.inf if reported_clearance is None else float(reported_clearance)
     if not (math.isinf(expected) and math.isinf(clearance)) and not abs(expected - clearance) <= TOLERANCE:
         problems.append(f"clearance {expected:.6g} m reported, {clearance:.6g} m from the URDF")
-    problems += verify_motion(run_dir, design, joint_overlap, environment)  # [motion]: the motion file
+    problems += verify_motion(run_dir, design, joint_overlap, env, _signed_distance, _point_box, TOLERANCE)
     return DesignCheck(int(design["trial"]), len(design["targets"]), tuple(problems), clearance)
 
 
