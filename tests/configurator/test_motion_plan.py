@@ -131,3 +131,47 @@ def test_postures_in_sequence_are_never_farther_apart_and_as_accurate(catalog: s
         assert np.all(ordered.collision <= plain.collision)
         shorter += step < step_plain - 0.1
     assert shorter >= 1
+
+
+def test_the_recording_paints_parts_red_where_a_motion_collides(tmp_path: Path) -> None:
+    """A blocked motion (the straight way through the post) logged on the ``motion`` timeline:
+    the link coal finds in the post is red at exactly the samples where coal says it is in."""
+    import coal
+    import pinocchio as pin
+    import rerun as rr
+
+    from configurator.recording._motion import log_motion
+    from configurator.recording._scene import _OVERLAP_PACKED
+    from configurator.results._records import TrialRecord
+    from rrdkit import read_rows
+
+    task = _task((10, 80), 0.55)
+    r = evaluate_design(grammar_of("general"), task, SCARA)
+    assert r.motion_violation > 0
+    path = tmp_path / "m.rrd"
+    rec = rr.RecordingStream("test")
+    rec.save(path)
+    rec.set_log_time_enabled(False)
+    n = log_motion(rec, task, grammar_of("general"), TrialRecord(1, "COMPLETE", SCARA, r, {}))
+    rec.flush()
+    rec.disconnect()
+    rows = read_rows(path, "motion")["world/motion/parts"]
+    assert sorted(rows) == list(range(n))
+    Q = samples(posture_check(build(grammar_of("general"), SCARA), build(grammar_of("general"), SCARA).chain(),
+                              task.environment), r.motion.waypoints)[0]
+    urdf = tmp_path / "d.urdf"
+    urdf.write_text(expand_xacro(xacro_document(build(grammar_of("general"), SCARA), 0.0)))
+    model = pin.buildModelFromUrdf(str(urdf))
+    geom = pin.buildGeomFromUrdf(model, str(urdf), pin.GeometryType.COLLISION)
+    data, gdata = model.createData(), pin.GeometryData(geom)
+    o = task.environment.obstacles[0]
+    post = (coal.Box(*o.size), coal.Transform3s(o.T_world_box[:3, :3], o.T_world_box[:3, 3]))
+    red_at = [i for i in range(n) if _OVERLAP_PACKED in rows[i][0]["Boxes3D:colors"]]
+    inside = []
+    for i, q in enumerate(Q):
+        pin.updateGeometryPlacements(model, data, geom, gdata, q)
+        d = min(coal.distance(g.geometry, coal.Transform3s(M.rotation, M.translation), *post, coal.DistanceRequest(),
+                              coal.DistanceResult()) for g, M in zip(geom.geometryObjects, gdata.oMg))
+        if d < -1e-6:
+            inside.append(i)
+    assert inside and red_at == inside
