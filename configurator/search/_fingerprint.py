@@ -47,7 +47,8 @@ ATTR_FINGERPRINT = "configurator:fingerprint"
 #: What the task file calls a Task field, for messages.
 _FILE_NAMES = {"base_ranges": "[base]", "joints": "[search] joints", "within_rating": "[search] within_rating",
                "payload": "[payload]", "targets": "[[targets]]",
-               "objectives": "[objectives]", "limits": "[limits]"}
+               "objectives": "[objectives]", "limits": "[limits]",
+               "motion": "[motion] or a target's hold"}
 
 
 class FingerprintMismatch(ConfiguratorError):
@@ -107,8 +108,12 @@ def catalog_content(catalog: Catalog | Path) -> Any:
 
 def run_fingerprint(task: Task) -> dict[str, Any]:
     """The fingerprint of a task's run: a digest per task field, the catalog's, and the space version."""
+    # A field added after studies existed, left at its default (an optional table left out: None;
+    # the paper's objectives, no limits), is not in it: such a task keeps the fingerprint it had
+    # before the field existed, and its studies resume.
     fields = {f.name: _digest(getattr(task, f.name)) for f in dataclasses.fields(task)
-              if f.name not in NOT_RESULTS and not (f.name in ADDED_LATER and getattr(task, f.name) == f.default)}
+              if f.name not in NOT_RESULTS and not (f.name in ADDED_LATER and getattr(task, f.name) == f.default)
+              and not (f.default is None and getattr(task, f.name) is None)}
     return {"task": fields, "catalog": _digest(catalog_content(task.catalog or task.catalog_path)),
             "space": SPACE_VERSION}
 

@@ -120,6 +120,8 @@ class Objective:
             trial.set_user_attr(ATTR_MEASURES, stored)
             scored = Scored(design, result, stored=stored)
         trial.set_constraint("overlap", result.violation)
+        if self.task.motion is not None:  # [motion]: the least penetration on the way, 0 when free
+            trial.set_constraint("motion", result.motion_violation)
         if self.task.within_rating:
             trial.set_constraint("rating", result.rating_excess)
         for name, bound in self.task.limits:

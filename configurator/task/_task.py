@@ -47,6 +47,24 @@ MAX_TARGETS = 1000
 MAX_SEED = 2**32 - 1
 
 
+@dataclass(frozen=True)
+class Motion:
+    """``[motion]``: the targets are an ordered sequence, visited in file order.
+
+    Attributes:
+        return_to_start: ``return = true``: after the last target, back to the first.
+        hold: per target the pause there [s] (``hold`` in its ``[[targets]]`` entry, 0 by
+            default); the timing of the motion is not planned yet, the value is kept for it.
+    """
+
+    return_to_start: bool
+    hold: tuple[float, ...]
+
+    def stops(self, targets: int) -> tuple[int, ...]:
+        """Target indices in visiting order: 0 .. targets - 1, and 0 again when returning."""
+        return tuple(range(targets)) + ((0,) if self.return_to_start and targets > 1 else ())
+
+
 @dataclass(frozen=True, eq=False)
 class Task:
     """A validated task.
@@ -69,6 +87,8 @@ class Task:
             :data:`~configurator.objectives._registry.MEASURES`); the paper's two by default.
         limits: ``[limits]`` as (name, bound) pairs in the registry's order (``LIMITS``), so that
             the order they are written in changes neither the fingerprint nor the study.
+        motion: None (the targets are a set of points) or the ``[motion]`` table: the targets
+            are visited in file order and the robot must move between them collision-free.
     """
 
     name: str
@@ -98,6 +118,7 @@ class Task:
         """Whether the front is one front across joint counts (``joints`` is an objective);
         else one front per joint count, as the paper's."""
         return "joints" in self.objectives
+    motion: "Motion | None" = None  #: None leaves the run fingerprint as before (search/_fingerprint.py)
 
     def with_overrides(self, **overrides: Any) -> "Task":
         """This task with ``trials``, ``seed``, ``joints`` or ``sampler`` replaced, validated."""
@@ -134,7 +155,7 @@ def task_from_dict(data: dict[str, Any], *, source: str | Path = "<task>", relat
         relative_to = path.parent if path.suffix == ".toml" else Path.cwd()
     root = Table(data, str(source), "", TaskError)
     root.allow_only(("name", "catalog", "description", "base", "search", "payload", "targets", "environment",
-                     "objectives", "limits"))
+                     "objectives", "limits", "motion"))
     name = root.name("name")
     if name.startswith("."):
         raise root.fail("name", f"must be a plain folder name, not starting with '.', got {name!r}")
@@ -165,8 +186,8 @@ def task_from_dict(data: dict[str, Any], *, source: str | Path = "<task>", relat
         p.allow_only(("mass",))
         payload = p.mass("mass", low_open=False)
 
-    targets = tuple(_target(t) for t in root.tables("targets", id_key="name", most=MAX_TARGETS,
-                                                      why=" (each is IK work in every trial)"))
+    target_tables = root.tables("targets", id_key="name", most=MAX_TARGETS, why=" (each is IK work in every trial)")
+    targets = tuple(_target(t) for t in target_tables)
     if not targets:
         raise root.fail("targets", "at least one [[targets]] entry with a position is required")
     environment = _environment(root, base_ranges, targets)
@@ -174,8 +195,9 @@ def task_from_dict(data: dict[str, Any], *, source: str | Path = "<task>", relat
         data = {**data, "catalog": str(catalog_path)}
     objectives = _objectives(root)
     limits = _limits(root, objectives, catalog)
+    motion = _motion(root, target_tables)
     return Task(name, path, catalog_path, base_ranges, joint_counts, trials, seed, payload, within_rating, targets,
-                sampler, data, environment, catalog=catalog, objectives=objectives, limits=limits)
+                sampler, data, environment, catalog=catalog, objectives=objectives, limits=limits, motion=motion)
 
 
 def _catalog(root: Table, given: Catalog | None, relative_to: Path) -> tuple[Catalog, Path]:
@@ -266,6 +288,29 @@ def _limits(root: Table, objectives: tuple[str, ...], catalog: Catalog) -> tuple
     return tuple(sorted(limits, key=lambda kv: order.index(kv[0])))
 
 
+#: Longest pause at one target [s] (an hour): a typo's guard, not a physical limit.
+MAX_HOLD = 3600.0
+
+
+def _motion(root: Table, target_tables: list[Table]) -> Motion | None:
+    """``[motion]`` (keys ``return``) and each target's ``hold`` [s]; a ``hold`` without
+    ``[motion]`` is refused (there is no order to pause in)."""
+    if not root.has("motion"):
+        for t in target_tables:
+            if t.has("hold"):
+                raise t.fail("hold", "a pause needs an ordered sequence: add a [motion] table, or remove hold")
+        return None
+    table = root.table("motion")
+    table.allow_only(("return",))
+    back = table.data.get("return", False)
+    if not isinstance(back, bool):
+        raise table.fail("return", f"must be true or false, got {back!r}")
+    holds = []
+    for t in target_tables:
+        holds.append(t.number("hold", default=0.0, low=0.0, high=MAX_HOLD))
+    return Motion(back, tuple(holds))
+
+
 def _environment(root: Table, base_ranges: tuple[tuple[float, float], ...], targets: tuple[Target, ...]) -> Environment:
     """``[environment]``: ``surface`` (true: at the base mount's underside, the default; false:
     none; a number: a fixed height [m]) and ``[[environment.obstacles]]`` boxes."""
@@ -303,7 +348,7 @@ def _environment(root: Table, base_ranges: tuple[tuple[float, float], ...], targ
 
 
 def _target(t: Table) -> Target:
-    t.allow_only(("name", "position", "rpy_deg", "axis"))
+    t.allow_only(("name", "position", "rpy_deg", "axis", "hold"))  # hold: read by _motion
     if t.has("name"):
         t.name("name")
     position = np.array(t.position("position"))

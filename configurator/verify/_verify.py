@@ -14,8 +14,8 @@ the URDF's inertials less the task's payload, the price from the parts list and 
 the parts list itself against the URDF, each of the task copy's limits); ``|tau| <= effort`` (the
 URDF's rated torque) against ``within_rating``; and the collision pairs (:mod:`._urdf_parts`), the task's obstacles and surface with coal's signed
 distances: no pair may penetrate beyond its allowance, and the least distance plus allowance
-over all postures must equal the reported ``clearance``. Everything must agree to
-:data:`TOLERANCE`.
+over all postures must equal the reported ``clearance``. With ``[motion]``, the design's motion
+file too (:mod:`._motion`). Everything must agree to :data:`TOLERANCE`.
 
 A check of another kind (a simulator's model of the same URDF) is one more function of
 ``(run_dir, design, reference) -> problems`` in :data:`EXTRA_CHECKS`.
@@ -40,6 +40,7 @@ from ._urdf_parts import part_tree
 from ..objectives._registry import Derived
 from ._copies import RunCopies, parts_problems
 from ._objectives import listed_price, objective_problems
+from ._motion import verify_motion
 
 #: Further checks of one design, each ``(run_dir, design, reference) -> problems`` (lines).
 EXTRA_CHECKS: list[Callable[[Path, dict[str, Any], Reference], list[str]]] = [
@@ -187,6 +188,7 @@ def verify_design(run_dir: Path, design: dict[str, Any], ref: Reference) -> Desi
     expected = math.inf if reported_clearance is None else float(reported_clearance)
     if not (math.isinf(expected) and math.isinf(clearance)) and not abs(expected - clearance) <= TOLERANCE:
         problems.append(f"clearance {expected:.6g} m reported, {clearance:.6g} m from the URDF")
+    problems += verify_motion(run_dir, design, joint_overlap, env, _signed_distance, _point_box, TOLERANCE)
     return DesignCheck(int(design["trial"]), len(design["targets"]), tuple(problems), clearance)
 
 
