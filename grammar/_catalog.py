@@ -72,6 +72,25 @@ class Box:
 
 
 @dataclass(frozen=True)
+class Mesh:
+    """A part's visual mesh: drawn instead of its boxes, which stay its collision geometry.
+
+    Attributes:
+        file: absolute path of the STL or OBJ file (the catalog names it relative to itself).
+        scale: per-axis factor from the file's units to metres.
+        origin: the mesh frame in the part frame (a vertex v sits at ``origin @ (scale * v)``).
+    """
+
+    file: str
+    scale: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    origin: Pose = field(default_factory=Pose)
+
+    def T_part_mesh(self) -> np.ndarray:
+        """The 4x4 transform of the mesh frame in the part frame (without the scale)."""
+        return self.origin.matrix()
+
+
+@dataclass(frozen=True)
 class Inertial:
     """Mass properties of one part in its own frame.
 
@@ -92,6 +111,7 @@ class Part:
 
     ``mass`` is fixed, or ``density`` [kg/m^3] gives it from the box volumes (for parts whose
     length is a design variable). ``com`` and ``inertia`` default to those of uniform solid boxes.
+    ``mesh`` is the visual only.
     """
 
     id: str
@@ -101,6 +121,8 @@ class Part:
     density: float | None
     com: tuple[float, float, float] | None
     inertia: tuple[float, ...] | None  # ixx, iyy, izz, ixy, ixz, iyz about com [kg m^2]
+    #: The visual mesh, or None to draw the boxes (mass and collision never read it).
+    mesh: Mesh | None = None
 
     def inertial(self, length: float = 0.0) -> Inertial:
         """Mass, centre of mass and inertia at link ``length`` [m]."""

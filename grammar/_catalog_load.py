@@ -5,6 +5,7 @@ Every rule names the file, the entry and the key it found broken, and what is al
 
 from __future__ import annotations
 
+import copy
 from pathlib import Path
 from typing import Any
 
@@ -18,15 +19,18 @@ from ._catalog import (
     Catalog,
     Connection,
     JointSpec,
+    Mesh,
     Module,
     Pose,
 )
 from ._limits import MAX_CONNECTIONS, MAX_DEGREES, MAX_DENSITY, MAX_ENTRIES, MAX_INERTIA, MAX_QUARTER_TURNS, MAX_TORQUE
+from ._limits import MAX_MESH_SCALE
+from ._mesh import MeshFileError, read_mesh
 from ._spatial import is_proper_rotation, rotation_from_rpy
 from ._toml import Table, _show, check_name, load_toml, unique_ids
 
 _POSE_KEYS = ("xyz", "xyz_per_length", "rpy_deg", "quarter_turns", "matrix", "name")
-_PART_KEYS = ("id", "description", "boxes", "mass", "density", "com", "inertia")
+_PART_KEYS = ("id", "description", "boxes", "mass", "density", "com", "inertia", "mesh")
 
 
 def resolve_catalog_path(name_or_path: str | Path, relative_to: Path | None = None) -> Path:
@@ -90,8 +94,21 @@ def catalog_from_dict(data: dict[str, Any], *, source: str | Path = "<catalog>",
         base_mounts=base_mounts,
         connections=connections,
         joint_overlap=header.length("joint_overlap", default=0.0, low=0.0),
-        document=data,
+        document=_with_mesh_paths(data, (modules, attachments, base_mounts)),
     )
+
+
+def _with_mesh_paths(data: dict[str, Any], parts: tuple[tuple[Any, ...], ...]) -> dict[str, Any]:
+    """The tables with every mesh ``file`` made absolute, so that a copy of the catalog written
+    elsewhere (a run folder's) names the same files; ``data`` itself is left as given."""
+    if not any(p.mesh for group in parts for p in group):
+        return data
+    out = copy.deepcopy(data)
+    for key, group in zip(("modules", "attachments", "base_mounts"), parts):
+        for table, part in zip(out.get(key, []), group):
+            if part.mesh is not None:
+                table["mesh"]["file"] = part.mesh.file
+    return out
 
 
 def _pose(t: Table, *, growing: bool = False) -> Pose:
@@ -182,7 +199,31 @@ def _part_fields(t: Table) -> dict[str, Any]:
         density=density,
         com=t.position("com") if t.has("com") else None,
         inertia=inertia,
+        mesh=_mesh(t) if t.has("mesh") else None,
     )
+
+
+def _mesh(t: Table) -> Mesh:
+    """``mesh = { file, scale, origin }``: the file (relative to the catalog file) is read here,
+    so a missing or broken mesh is refused with the catalog, not in the middle of a run."""
+    m = t.table("mesh")
+    m.allow_only(("file", "scale", "origin"))
+    name = m.file_path("file")
+    raw = m.data.get("scale", 1.0)
+    scales = raw if isinstance(raw, list) and len(raw) == 3 else [raw]
+    if not isinstance(raw, (int, float, list)) or (isinstance(raw, list) and len(raw) != 3):
+        raise m.fail("scale", f"must be a number or a list of 3 numbers, each > 0 and <= {MAX_MESH_SCALE:g}, got {_show(raw)}")
+    scale = [m.check_number("scale", v, low=0.0, low_open=True, high=MAX_MESH_SCALE) for v in scales]
+    if len(scale) == 1:
+        scale *= 3
+    # A catalog built in code has no file: its mesh paths are taken from the working directory.
+    base = Path(t.path).parent if Path(t.path).is_file() else Path.cwd()
+    path = (base / name).resolve()
+    try:
+        read_mesh(path)
+    except MeshFileError as exc:
+        raise m.fail("file", f"{path}: {exc}") from None
+    return Mesh(str(path), tuple(scale), _pose(m.table("origin", default={})))
 
 
 def _module(t: Table) -> Module:
@@ -222,7 +263,11 @@ def _attachment(t: Table) -> Attachment:
         if low >= high:
             raise lt.fail("min", f"min < max must hold, got min={low:g}, max={high:g}")
         length = (low, high)
-    return Attachment(**_part_fields(t), face=_pose(t.table("face"), growing=True), length=length)
+    fields = _part_fields(t)
+    if length is not None and fields["mesh"] is not None:
+        # A mesh file has one shape; a continuous link has one per length.
+        raise t.fail("mesh", "an attachment with a continuous length cannot have a mesh (its boxes are drawn)")
+    return Attachment(**fields, face=_pose(t.table("face"), growing=True), length=length)
 
 
 def _base_mount(t: Table, module_ids: list[str]) -> BaseMount:

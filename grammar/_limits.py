@@ -39,3 +39,8 @@ MAX_ENTRIES = 1000
 MAX_CONNECTIONS = 5000
 #: Largest task or catalog file [bytes] read (the shipped ones are below 20 kB).
 MAX_FILE_BYTES = 2_000_000
+#: Largest mesh file [bytes] a catalog part may name for its visual (a detailed CAD export of a
+#: servo is a few MB; the generated ones are below 100 kB).
+MAX_MESH_BYTES = 50_000_000
+#: Largest magnitude of a mesh's ``scale`` (a mesh drawn in micrometres, or in km, is a typo).
+MAX_MESH_SCALE = 1.0e3

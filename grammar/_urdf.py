@@ -30,6 +30,7 @@ from ._assembly import Assembly
 from ._catalog import Catalog, Part
 from ._spatial import rpy_from_rotation
 from ._xacro_macros import (
+    _DOLLARS,
     MATERIALS,
     ZERO_INERTIAL,
     comment_text,
@@ -44,7 +45,6 @@ from ._xacro_macros import (
 
 _XACRO_NS = "http://www.ros.org/wiki/xacro"
 T_ = TypeVar("T_")
-_DOLLARS = re.compile(r"(\$+)(?=[{(])")
 # xacro keeps its file and macro stacks in module globals: one expansion at a time.
 _XACRO_LOCK = threading.Lock()
 

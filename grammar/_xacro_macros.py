@@ -27,6 +27,9 @@ from xml.sax.saxutils import quoteattr
 from ._catalog import Attachment, Catalog, Module, Part
 from ._spatial import rpy_from_rotation
 
+# xacro evaluates "${...}" and "$(...)": a literal one is written with its dollars doubled.
+_DOLLARS = re.compile(r"(\$+)(?=[{(])")
+
 #: Joint speed limit written into every revolute joint [rad/s]. The URDF requires one and no
 #: catalog field holds it (the search is static, nothing here reads it). Estimate for the paper's
 #: actuator module: MN2212 at KV 920 rpm/V on 12 V turns 11000 rpm unloaded, through 50 x 47 =
@@ -65,13 +68,31 @@ def inertial_xml(mass: str, com: str, inertia: tuple[str, ...]) -> str:
     )
 
 
-def link_xml(name: str, inertial: InertialText, boxes: Sequence[BoxText] = (), material: str = "") -> str:
-    """A link with its inertial and one visual and one collision box per ``(size, centre)``."""
+def mesh_visual(part: Part) -> str:
+    """The inside of the ``<visual>`` of a part's mesh (``""`` without one): the file as a ``file://`` URI of
+    its absolute path, its scale and its origin in the part frame. ``$`` before ``{`` or ``(``
+    is doubled: xacro would evaluate it, and the expanded URDF keeps one."""
+    mesh = part.mesh
+    if mesh is None:
+        return ""
+    T = mesh.T_part_mesh()
+    uri = _DOLLARS.sub(r"$\1", "file://" + mesh.file)
+    return (f'<origin xyz="{vec(T[:3, 3])}" rpy="{vec(rpy_from_rotation(T[:3, :3]))}"/>'
+            f'<geometry><mesh filename={quoteattr(uri)} scale="{vec(mesh.scale)}"/></geometry>')
+
+
+def link_xml(name: str, inertial: InertialText, boxes: Sequence[BoxText] = (), material: str = "",
+             visual: str = "") -> str:
+    """A link with its inertial and one collision box per ``(size, centre)``; the visual is each
+    box too, or the mesh ``visual`` (the inside of ``<visual>``, :func:`mesh_visual`) when given."""
     parts = [f'  <link name="{name}">', "    " + inertial_xml(*inertial)]
+    mat = f'<material name="{material}"/>' if material else ""
+    if visual:
+        parts.append(f"    <visual>{visual}{mat}</visual>")
     for size, centre in boxes:
         geometry = f'<origin xyz="{centre}" rpy="0 0 0"/><geometry><box size="{size}"/></geometry>'
-        mat = f'<material name="{material}"/>' if material else ""
-        parts.append(f"    <visual>{geometry}{mat}</visual>")
+        if not visual:
+            parts.append(f"    <visual>{geometry}{mat}</visual>")
         parts.append(f"    <collision>{geometry}</collision>")
     parts.append("  </link>")
     return "\n".join(parts)
@@ -88,9 +109,10 @@ def joint_xml(name: str, kind: str, parent: str, child: str, xyz: str, rpy: str,
 def part_xml(kind: str, part: Part, inertial: InertialText, boxes: Sequence[BoxText], *, name: str,
              parent: str = "", joint: str = "", xyz: str = "0 0 0", rpy: str = "0 0 0") -> str:
     """The elements of one part instance (see the module docstring); every field is text."""
+    visual = mesh_visual(part)
     if kind == "base_mount":
         return "\n".join([joint_xml(f"world_to_{name}", "fixed", "world", name, xyz, "0 0 0"),
-                          link_xml(name, inertial, boxes, kind)])
+                          link_xml(name, inertial, boxes, kind, visual)])
     if kind == "module":
         assert isinstance(part, Module)
         spec = part.joint
@@ -99,12 +121,12 @@ def part_xml(kind: str, part: Part, inertial: InertialText, boxes: Sequence[BoxT
                  f'effort="{fmt(spec.rated_torque)}" velocity="{fmt(VELOCITY_LIMIT)}"/>')
         return "\n".join([
             joint_xml(f"{parent}_to_{name}", "fixed", parent, name, xyz, rpy),
-            link_xml(name, inertial, boxes, kind),
+            link_xml(name, inertial, boxes, kind, visual),
             joint_xml(joint, "revolute", name, f"{name}_shaft", vec(T[:3, 3]), vec(rpy_from_rotation(T[:3, :3])), limit),
             link_xml(f"{name}_shaft", ZERO_INERTIAL),
         ])
     return "\n".join([joint_xml(f"{parent}_shaft_to_{name}", "fixed", f"{parent}_shaft", name, xyz, rpy),
-                      link_xml(name, inertial, boxes, kind)])
+                      link_xml(name, inertial, boxes, kind, visual)])
 
 
 def filled_fields(part: Part, length: float | None) -> tuple[InertialText, list[BoxText]]:

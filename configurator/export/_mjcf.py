@@ -10,7 +10,11 @@ Each ``module_i_shaft`` body sits in the joint frame and carries the hinge. Nest
 under the part carrying it (not under the world) also lets pinocchio's MJCF reader see the parts
 fixed to the world. Masses, centres of mass and inertia tensors are the catalog's
 (``explicitinertial``, ``inertiafromgeom`` false; MuJoCo stores them diagonalised); the parts'
-boxes are the geoms (collision and visual). Each joint gets a position
+boxes are the collision geoms, and the visual ones too unless the catalog gives the part a mesh:
+then the mesh (an ``<asset>`` with its vertices and faces inline, so the file stands alone) is
+the visual, a geom of group :data:`VISUAL_GROUP` that never collides (``contype`` =
+``conaffinity`` = 0) and weighs nothing (the body's inertial is explicit), and the boxes move to
+group :data:`COLLISION_GROUP`, which viewers hide by default. Each joint gets a position
 actuator whose ``forcerange`` is the module's rated torque, gains from :func:`pd_gains`. The
 payload is a point mass at the end effector, the task's targets are sites ``target_<k>``, the
 surface a plane and the obstacles boxes (each a static body of its own, so contacts with them
@@ -34,9 +38,12 @@ from typing import TYPE_CHECKING, Sequence
 import numpy as np
 
 from grammar import GRAVITY, Assembly, SerialChain
+from grammar._mesh import read_mesh
 
 if TYPE_CHECKING:
     import mujoco
+
+    from grammar._catalog import Mesh
 
     from ..task._task import Task
 
@@ -55,6 +62,9 @@ ARMATURE, DAMPING = 0.0, 0.0
 ROOT_BODY = "root"
 _RGBA = {"base_mount": (0.3, 0.3, 0.3, 1.0), "module": (0.15, 0.15, 0.2, 1.0), "attachment": (0.75, 0.75, 0.8, 1.0)}
 _ENVIRONMENT_RGBA = (0.55, 0.45, 0.35, 1.0)
+#: Geom groups of a part with a mesh (MuJoCo's viewer shows groups 0-2 by default): the mesh,
+#: and its boxes, which only collide.
+VISUAL_GROUP, COLLISION_GROUP = 2, 3
 
 
 @dataclass(frozen=True)
@@ -169,10 +179,21 @@ def build_spec(assembly: Assembly, task: "Task", postures: Sequence[Sequence[flo
             _place(body, edge["T"])
         made[b.name] = body
         _inertial(body, b.mass, b.com, b.inertia)
+        rgba = list(_RGBA.get(kinds.get(b.name, ""), (0.8,) * 4))
+        part = g.nodes[b.name]["part"] if b.name in g else None
+        mesh = part.mesh if part is not None else None
+        if mesh is not None:
+            T_body_mesh = mesh.T_part_mesh()
+            body.add_geom(name=f"{b.name}_mesh", type=mujoco.mjtGeom.mjGEOM_MESH,
+                          meshname=_mesh_asset(spec, f"{kinds[b.name]}_{part.id}", mesh),
+                          pos=T_body_mesh[:3, 3].tolist(), quat=_quat(T_body_mesh[:3, :3]), rgba=rgba,
+                          group=VISUAL_GROUP, contype=0, conaffinity=0)
         for k, (size, T_body_box) in enumerate(b.boxes):
-            body.add_geom(name=f"{b.name}_box{k}", type=mujoco.mjtGeom.mjGEOM_BOX,
-                          size=(0.5 * np.asarray(size, dtype=float)).tolist(), pos=T_body_box[:3, 3].tolist(),
-                          quat=_quat(T_body_box[:3, :3]), rgba=list(_RGBA.get(kinds.get(b.name, ""), (0.8,) * 4)))
+            box = body.add_geom(name=f"{b.name}_box{k}", type=mujoco.mjtGeom.mjGEOM_BOX,
+                                size=(0.5 * np.asarray(size, dtype=float)).tolist(), pos=T_body_box[:3, 3].tolist(),
+                                quat=_quat(T_body_box[:3, :3]), rgba=rgba)
+            if mesh is not None:
+                box.group = COLLISION_GROUP
     last = f"attachment_{assembly.joints}"
     T_last_ee = g.nodes[last]["part"].face.matrix(g.nodes[last]["length"] or 0.0)
     for b in chain.bodies:
@@ -206,6 +227,26 @@ def build_spec(assembly: Assembly, task: "Task", postures: Sequence[Sequence[flo
         for actuator, p, v in zip(spec.actuators, kp, kv):
             actuator.set_to_position(kp=float(p), kv=float(v))
     return spec
+
+
+def _mesh_asset(spec: "mujoco.MjSpec", name: str, mesh: "Mesh") -> str:
+    """``name``, the mesh asset of ``mesh`` (added at its first use): its file's triangles with
+    shared corners merged, scaled to metres, inline. Its inertia is computed as a shell: any
+    surface compiles (an open or self-overlapping visual mesh too), and it never reaches a body."""
+    import mujoco
+
+    for existing in spec.meshes:
+        if existing.name == name:
+            return name
+    vertices, triangles = read_mesh(mesh.file)
+    unique, index = np.unique(vertices, axis=0, return_inverse=True)
+    faces = index.reshape(-1)[triangles]
+    faces = faces[(faces[:, 0] != faces[:, 1]) & (faces[:, 1] != faces[:, 2]) & (faces[:, 0] != faces[:, 2])]
+    asset = spec.add_mesh(name=name)
+    asset.uservert = (unique * np.asarray(mesh.scale, dtype=float)).reshape(-1).tolist()
+    asset.userface = faces.reshape(-1).astype(int).tolist()
+    asset.inertia = mujoco.mjtMeshInertia.mjMESH_INERTIA_SHELL
+    return name
 
 
 def _environment(spec: "mujoco.MjSpec", task: "Task", chain: SerialChain) -> None:

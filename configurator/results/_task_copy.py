@@ -2,7 +2,8 @@
 
 ``task.json`` holds the task's tables as read, with the settings the run used (joint counts,
 budget, seed, sampler after command-line overrides) and the catalog pointing at ``catalog.toml``,
-a verbatim copy of the catalog file. ``run.json`` says where the study lives.
+a verbatim copy of the catalog file (its tables when it names mesh files, which it names relative
+to itself: the tables hold their absolute paths). ``run.json`` says where the study lives.
 """
 
 from __future__ import annotations
@@ -26,9 +27,11 @@ def write_task_copy(folder: Path, task: Task, storage: str | None) -> None:
     document.setdefault("search", {}).update(joints=list(task.joints), trials=task.trials, seed=task.seed,
                                              sampler=task.sampler)
     (folder / TASK_COPY).write_text(json.dumps(document, indent=1) + "\n")
-    if task.catalog_path.is_file():
+    catalog = task.catalog
+    meshes = any(p.mesh for p in (*catalog.modules, *catalog.attachments, *catalog.base_mounts))
+    if task.catalog_path.is_file() and not meshes:
         shutil.copyfile(task.catalog_path, folder / CATALOG_COPY)
-    else:  # a catalog built in code: its tables
+    else:  # a catalog built in code, or one naming mesh files relative to itself: its tables (mesh paths absolute)
         from grammar._toml import toml_text
 
         (folder / CATALOG_COPY).write_text(toml_text(task.catalog.document))
