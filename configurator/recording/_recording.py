@@ -39,8 +39,8 @@ from ._front import LABEL_OFFSET, RunningFront, Window, final_front, opening_des
 from ._spawn import spawn_or_warn
 from ._scene import (
     CURRENT_UI, FRONT_UI, GOAL_UI, LINE_UI, MARK_UI, POINT_UI, PARETO_TIMELINE, TIMELINE, _BASE_PACKED, _BOX_FILL,
-    _FRONT_PACKED, _JOINT_PACKED, _MISSED_PACKED, _OVERLAP_PACKED, _SURFACE_PACKED, _TARGET_PACKED, Geometry, _Derived, _Rows,
-    colliding_parts,
+    _FRONT_PACKED, _JOINT_PACKED, _MISSED_PACKED, _OVERLAP_PACKED, _SURFACE_PACKED, _TARGET_PACKED, HIDDEN_SCALE, Geometry,
+    MeshScene, _Derived, _Rows, colliding_parts,
     quaternions_xyzw,  # noqa: F401 (read from here by the tests)
 )
 
@@ -70,6 +70,10 @@ class Recorder:
         self._front_rows: tuple[dict[str, Any], dict[str, Any]] | None = None
         self.derived: dict[Derivation, _Derived | None] = {}
         self.surface = surface_extent(task) if surface_at_base(task) else None
+        self.meshes = MeshScene(grammar.catalog)
+        self.mesh_paths = [L.POSTURE.format(k=k) + "/meshes" for k in range(1, len(task.targets) + 1)]
+        if self.meshes:
+            self.meshes.log_static(rec, self.mesh_paths)
 
     def _row(self, path: str, archetype: Any, timeline: str = TIMELINE) -> _Rows:
         if (timeline, path) not in self.rows:
@@ -105,6 +109,9 @@ class Recorder:
                                                          colors=_BASE_PACKED[None], radii=np.array([MARK_UI]))
         if derived is not None and result is not None:
             self._parts(timeline, t, derived.geometry, design.base_xyz, result)
+        if self.meshes:
+            self._meshes(timeline, t, derived.geometry if derived is not None else None,
+                         design.base_xyz if design is not None else (0.0, 0.0, 0.0), result)
         if derived is not None and self.surface is not None:
             (x, y), half = self.surface
             z = derived.surface_z(design.base_xyz)
@@ -145,12 +152,15 @@ class Recorder:
             T = geometry.box_poses(q, base_xyz)
             for path, T_k, names in zip(paths, T, red):  # the rows turn the rotations into quaternions when sent
                 colors = geometry.colors
+                hit = np.array([n in names for n in geometry.names], dtype=bool)
                 if names:
-                    colors = np.where([n in names for n in geometry.names], _OVERLAP_PACKED, colors).astype(np.uint32)
+                    colors = np.where(hit, _OVERLAP_PACKED, colors).astype(np.uint32)
+                # A part drawn as a mesh shows its boxes only when they collide (not at the zero posture).
+                shown = ~geometry.meshed | hit if result.targets else np.ones(len(geometry), dtype=bool)
                 self._row(path, rr.Boxes3D, timeline).add(
-                    t, len(geometry), per_row={"fill_mode": _BOX_FILL, "show_labels": False},
-                    centers=T_k[:, :3, 3], half_sizes=geometry.half_sizes, rotations=T_k[:, :3, :3], colors=colors,
-                    labels=geometry.labels,
+                    t, int(shown.sum()), per_row={"fill_mode": _BOX_FILL, "show_labels": False},
+                    centers=T_k[shown, :3, 3], half_sizes=geometry.half_sizes[shown], rotations=T_k[shown, :3, :3],
+                    colors=colors[shown], labels=[label for label, s in zip(geometry.labels, shown) if s],
                 )
         for k, tr in enumerate(result.targets, start=1):
             ok = tr.error < REACHED_TOLERANCE
@@ -164,6 +174,22 @@ class Recorder:
             self._row(L.GOAL.format(k=k), rr.Points3D, timeline).add(
                 t, 1, per_row={"show_labels": False}, positions=strip[:, 0], colors=_TARGET_PACKED[None],
                 radii=np.array([GOAL_UI]), labels=[f"target {k}"])
+
+    def _meshes(self, timeline: str, t: int, geometry: Geometry | None, base_xyz: Sequence[float],
+                result: CandidateResult | None) -> None:
+        """Every mesh entity's instance poses at every target posture: the part instances that
+        use it, or one hidden instance (at the base) when none does, no posture was reached or
+        the candidate has no assembly (the root's Clear removed the last trial's poses)."""
+        reached = geometry is not None and result is not None and bool(result.targets)
+        T = geometry.mesh_poses(np.array([tr.q for tr in result.targets], dtype=float), base_xyz) if reached else None
+        for k, path in enumerate(self.mesh_paths):
+            for key, (translations, rotations) in self.meshes.poses(geometry, T[k] if T is not None else None).items():
+                if len(translations):
+                    scales = np.ones((len(translations), 3))
+                else:
+                    translations, rotations, scales = np.array([base_xyz], dtype=float), np.eye(3)[None], HIDDEN_SCALE
+                self._row(f"{path}/{key}", rr.InstancePoses3D, timeline).add(
+                    t, len(translations), translations=translations, rotations=rotations, scales=scales)
 
     def _current(self, timeline: str, t: int, record: TrialRecord) -> None:
         """The point of the trial at the cursor, ringed, and its trial number beside it (off the front)."""

@@ -1,7 +1,13 @@
-"""What the recording draws: colours, box geometry posed at many postures, what a derivation
-gives at any base position (its boxes and its assembly instructions), and per-entity rows
-batched into Rerun columns. Entity paths and the layout live in ``_layout``, the front plot in
-``_front``."""
+"""What the recording draws: colours, box geometry posed at many postures, the catalog's visual
+meshes, what a derivation gives at any base position (its boxes and its assembly instructions),
+and per-entity rows batched into Rerun columns. Entity paths and the layout live in ``_layout``,
+the front plot in ``_front``.
+
+Parts with a mesh (``catalogs/README.md``) are drawn as meshes at the target postures: each
+catalog mesh is one static ``Mesh3D`` per posture entity (``target_<k>/meshes/<kind>_<id>``),
+and each trial gives it one instance pose per part instance (``InstancePoses3D``); their boxes
+are drawn only when they collide (red), since the boxes are what the collision rule checks. A
+zero posture (a design the IK did not reach, for its overlapping parts) is drawn as boxes."""
 
 from __future__ import annotations
 
@@ -11,8 +17,10 @@ from typing import Any, Iterable, Sequence
 import numpy as np
 import rerun as rr
 
-from grammar import Assembly, assembly_instructions, xacro_document
+from grammar import Assembly, Catalog, assembly_instructions, xacro_document
 from grammar import AssemblyDocument, base_underside, read_document
+from grammar._catalog import Mesh
+from grammar._mesh import read_mesh
 
 from ..evaluation._candidate import TargetResult
 
@@ -92,14 +100,22 @@ class Geometry:
         chain = assembly.chain().with_payload(payload)
         self.dof, self._T_world_base = chain.dof, chain.T_world_base  # not the chain: geometries are kept
         owner, sizes, T_body_box, kinds = [], [], [], []
+        meshed: list[int] = []  # the bodies drawn as meshes
+        self.mesh_keys: list[str] = []  # their mesh entities (mesh_key)
         for i, body in enumerate(chain.bodies):
-            kind = assembly.graph.nodes[body.name]["kind"] if body.name in assembly.graph else "other"
+            node = assembly.graph.nodes[body.name] if body.name in assembly.graph else None
+            kind = node["kind"] if node is not None else "other"
+            if node is not None and node["part"].mesh is not None:
+                meshed.append(i)
+                self.mesh_keys.append(mesh_key(kind, node["part"].id))
             for size, T in body.boxes:
                 owner.append(i)
                 sizes.append(size)
                 T_body_box.append(T)
                 kinds.append(kind)
         self.owner = np.array(owner, dtype=int)
+        #: Per box: whether its part is drawn as a mesh (then the box only when it collides).
+        self.meshed = np.isin(self.owner, meshed)
         self.half_sizes = 0.5 * np.array(sizes, dtype=float).reshape(-1, 3)
         self.names = [chain.bodies[i].name for i in owner]
         self.labels = [f"{chain.bodies[i].name} ({chain.bodies[i].part})" for i in owner]
@@ -108,6 +124,8 @@ class Geometry:
         T_joint_body = np.array([b.T_joint_body for b in chain.bodies], dtype=float).reshape(-1, 4, 4)
         self._joint = joint_of[self.owner]
         self._T_joint_box = T_joint_body[self.owner] @ np.array(T_body_box, dtype=float).reshape(-1, 4, 4)
+        self._mesh_joint = joint_of[meshed] if meshed else np.zeros(0, dtype=int)
+        self._T_joint_mesh_body = T_joint_body[meshed] if meshed else np.zeros((0, 4, 4))
         # Per joint: its origin and the cross-product matrix K of its axis and K @ K (Rodrigues).
         self._joints = []
         for joint in chain.joints:
@@ -124,6 +142,16 @@ class Geometry:
 
         The frames of :meth:`grammar.SerialChain.body_poses`, vectorised over the postures.
         """
+        return self._frames(q, base_xyz)[:, self._joint] @ self._T_joint_box
+
+    def mesh_poses(self, q: np.ndarray, base_xyz: Sequence[float] | None = None) -> np.ndarray:
+        """(P, M, 4, 4) world poses of the M bodies drawn as meshes (``mesh_keys`` order) at P
+        postures ``q`` (P, N) [rad], the base at ``base_xyz`` [m]: their body frames (the mesh's
+        scale and origin are in its vertices, :class:`MeshScene`)."""
+        return self._frames(q, base_xyz)[:, self._mesh_joint] @ self._T_joint_mesh_body
+
+    def _frames(self, q: np.ndarray, base_xyz: Sequence[float] | None) -> np.ndarray:
+        """(P, N + 1, 4, 4): the base frame and each joint's frame at the P postures ``q``."""
         q = np.asarray(q, dtype=float).reshape(-1, self.dof)
         P = len(q)
         T_world_base = self._T_world_base
@@ -137,7 +165,68 @@ class Geometry:
             R[:, :3, :3] = _EYE3 + s * K + (1.0 - c) * KK
             R[:, 3, 3] = 1.0
             frames.append(frames[-1] @ T_parent_joint @ R)
-        return np.stack(frames, axis=1)[:, self._joint] @ self._T_joint_box
+        return np.stack(frames, axis=1)
+
+
+def mesh_key(kind: str, part_id: str) -> str:
+    """The entity name of a catalog part's mesh (one path part, escaped for Rerun)."""
+    return rr.escape_entity_path_part(f"{kind}_{part_id}")
+
+
+def mesh_arrays(mesh: Mesh) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(positions (n, 3) [m] in the part frame, normals (n, 3), triangles (m, 3)) of ``mesh``:
+    its file's triangles scaled and placed by its origin, flat-shaded (a corner is shared only
+    by the triangles of one flat face, so edges stay sharp)."""
+    vertices, triangles = read_mesh(mesh.file)
+    T = mesh.T_part_mesh()
+    corners = (vertices * np.asarray(mesh.scale))[triangles] @ T[:3, :3].T + T[:3, 3]  # (m, 3, 3)
+    normal = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+    length = np.linalg.norm(normal, axis=1, keepdims=True)
+    keep = length[:, 0] > 0.0  # degenerate triangles draw nothing
+    corners, normal = corners[keep], normal[keep] / length[keep]
+    rows = np.concatenate([corners.reshape(-1, 3), np.repeat(normal, 3, axis=0)], axis=1)
+    unique, index = np.unique(np.round(rows, 9), axis=0, return_inverse=True)
+    return unique[:, :3].astype(np.float32), unique[:, 3:].astype(np.float32), index.reshape(-1, 3).astype(np.uint32)
+
+
+class MeshScene:
+    """The catalog's meshes in the posture entities: logged once (static) per entity, then one
+    ``InstancePoses3D`` row per entity and trial (see the module docstring)."""
+
+    def __init__(self, catalog: Catalog) -> None:
+        self.parts = {mesh_key(kind, p.id): (kind, p.mesh)
+                      for kind, parts in (("base_mount", catalog.base_mounts), ("module", catalog.modules),
+                                          ("attachment", catalog.attachments))
+                      for p in parts if p.mesh is not None}
+
+    def __bool__(self) -> bool:
+        return bool(self.parts)
+
+    def log_static(self, rec: rr.RecordingStream, paths: Sequence[str]) -> None:
+        """One ``Mesh3D`` per catalog mesh under each path of ``paths`` (``<path>/<mesh_key>``)."""
+        for key, (kind, mesh) in self.parts.items():
+            positions, normals, triangles = mesh_arrays(mesh)
+            archetype = rr.Mesh3D(vertex_positions=positions, vertex_normals=normals, triangle_indices=triangles,
+                                  albedo_factor=_KIND_COLORS.get(kind, BASE_COLOR))
+            for path in paths:
+                rec.log(f"{path}/{key}", archetype, static=True)
+
+    def poses(self, geometry: "Geometry | None", T_world_mesh: np.ndarray | None) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        """Per mesh key: (translations (n, 3), rotations (n, 3, 3)) of its instances at one
+        posture, ``T_world_mesh`` (M, 4, 4) from :meth:`Geometry.mesh_poses` (None: none drawn).
+        A mesh no instance uses gets one instance of scale 0: an empty list of poses would draw
+        it once, in its entity's frame."""
+        out: dict[str, tuple[np.ndarray, np.ndarray]] = {key: ([], []) for key in self.parts}  # type: ignore[misc]
+        if geometry is not None and T_world_mesh is not None:
+            for key, T in zip(geometry.mesh_keys, T_world_mesh):
+                out[key][0].append(T[:3, 3])
+                out[key][1].append(T[:3, :3])
+        return {key: (np.array(t, dtype=float).reshape(-1, 3), np.array(r, dtype=float).reshape(-1, 3, 3))
+                for key, (t, r) in out.items()}
+
+
+#: The instance pose of a mesh that no part uses: scaled to nothing (see MeshScene.poses).
+HIDDEN_SCALE = np.zeros((1, 3))
 
 
 class _Derived:

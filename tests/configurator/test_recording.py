@@ -51,14 +51,19 @@ def test_boxes_per_pose_are_the_parts(setup: dict) -> None:
     rows, task = setup["rows"], setup["task"]
     for number in (0, 2, 5):
         result = setup["results"][number]
-        chain = build(setup["grammar"], setup["designs"][number]).chain().with_payload(task.payload)
+        assembly = build(setup["grammar"], setup["designs"][number])
+        chain = assembly.chain().with_payload(task.payload)
+        meshed = {n for n in assembly.graph if assembly.graph.nodes[n]["part"].mesh is not None}
         for k, target in enumerate(result.targets, start=1):
             boxes = one(rows, L.PARTS.format(k=k), number)
-            assert len(boxes["Boxes3D:centers"]) == box_count(setup, number)
-            # The centres are the chain's box poses at that target's joint angles.
+            # The centres are the chain's box poses at that target's joint angles; a part drawn
+            # as a mesh (tests/configurator/test_meshes.py) shows its boxes only when it collides.
             q = np.array(target.q)
-            expected = [(T @ T_box)[:3, 3] for T, b in zip(chain.body_poses(q), chain.bodies) for _, T_box in b.boxes]
-            assert np.allclose(boxes["Boxes3D:centers"], expected, atol=1e-5)
+            red = {name for a, b, _ in target.collisions for name in (a, b)}
+            expected = [(T @ T_box)[:3, 3] for T, b in zip(chain.body_poses(q), chain.bodies) for _, T_box in b.boxes
+                        if b.name not in meshed or b.name in red]
+            assert len(boxes["Boxes3D:centers"]) == len(expected) <= box_count(setup, number)
+            assert np.allclose(np.reshape(boxes["Boxes3D:centers"], (-1, 3)), np.reshape(expected, (-1, 3)), atol=1e-5)
             assert boxes["Boxes3D:show_labels"] == [False]  # names on hover, not on screen
             # One posture per entity: the error line from target k to the point reached, and that point.
             (strip,) = one(rows, L.ERROR.format(k=k), number)["LineStrips3D:strips"]
@@ -89,9 +94,14 @@ def test_clear_first_so_fewer_parts_leave_nothing(setup: dict) -> None:
     assert box_count(setup, 2) < box_count(setup, 1)
     under = {e for e in rows if e.startswith(L.CANDIDATE + "/") and 2 in rows[e]}
     assert L.ZERO_PARTS not in under and L.PARTS.format(k=1) in under
-    # Nothing at all for the trials that have no assembly, besides the base point.
-    assert {e for e in rows if e.startswith(L.CANDIDATE + "/") and 3 in rows[e]} == {L.BASE}
-    assert not {e for e in rows if e.startswith(L.CANDIDATE + "/") and 4 in rows[e]}
+    # Nothing at all for the trials that have no assembly, besides the base point: the catalog's
+    # meshes get one instance scaled to nothing (no poses would draw each once at the origin).
+    meshes = {e for e in rows if e.startswith(L.CANDIDATE + "/") and "/meshes/" in e}
+    assert len(meshes) == len(setup["task"].targets) * 10  # the actuator-module catalog's 10 meshes
+    assert {e for e in rows if e.startswith(L.CANDIDATE + "/") and 3 in rows[e]} == {L.BASE} | meshes
+    assert {e for e in rows if e.startswith(L.CANDIDATE + "/") and 4 in rows[e]} == meshes
+    for e in meshes:
+        assert one(rows, e, 3)["InstancePoses3D:scales"] == one(rows, e, 4)["InstancePoses3D:scales"] == [[0.0] * 3]
 
 def test_one_front_point_per_feasible_trial(setup: dict) -> None:
     rows, results = setup["rows"], setup["results"]
