@@ -218,7 +218,7 @@ def postures_blueprint(targets: int) -> rrb.Blueprint:
     """Every target posture at once: the recording's per-target entities in a grid of 3D views."""
     views = [rrb.Spatial3DView(origin="world", name=f"target {k}",
                                contents=["+ /world/targets", "+ /world/environment/**", "+ /world/candidate/base",
-                                         f"+ /world/candidate/target_{k}/**"])
+                                         f"+ /world/candidate/target_{k}/**", f"+ /world/meshes/target_{k}/**"])
              for k in range(1, targets + 1)]
     return rrb.Blueprint(rrb.Grid(*views), rrb.TimePanel(timeline="pareto", state="collapsed"),
                          rrb.BlueprintPanel(state="collapsed"), rrb.SelectionPanel(state="collapsed"))

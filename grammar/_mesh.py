@@ -33,6 +33,7 @@ def read_mesh(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
     Kept per (path, size, modification time): every document of a search asks for the same few.
     """
     path = Path(path)
+    _check_suffix(path)
     try:
         stat = os.stat(path)
     except FileNotFoundError:
@@ -43,11 +44,15 @@ def read_mesh(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
     return vertices, triangles
 
 
+def _check_suffix(path: Path) -> None:
+    suffix = path.suffix.lower()
+    if suffix not in MESH_SUFFIXES:
+        raise MeshFileError(f"must be an STL or OBJ file (suffix {', '.join(MESH_SUFFIXES)}), got {suffix or 'no suffix'!r}")
+
+
 @functools.lru_cache(maxsize=64)
 def _read(path: str, size: int, mtime_ns: int) -> tuple[np.ndarray, np.ndarray]:
     suffix = Path(path).suffix.lower()
-    if suffix not in MESH_SUFFIXES:
-        raise MeshFileError(f"must be an STL or OBJ file (suffix {', '.join(MESH_SUFFIXES)}), got {suffix or 'no suffix'!r}")
     if os.path.isdir(path):
         raise MeshFileError("is a directory, expected a mesh file")
     if size > MAX_MESH_BYTES:

@@ -19,6 +19,9 @@ of E_x, step n + 1 the opening design, where the viewer comes to rest):
   - ``base``: where the base stands; ``surface``: the mounting surface, when the task puts it
     at the base mount's underside (it moves with the base).
 
+- ``world/meshes/target_<k>/<kind>_<part id>``: the catalog's visual meshes at target ``k``'s
+  posture (static meshes, one instance pose per part instance and trial; not under the cleared
+  root, and so given a row at every trial, see ``_scene.MeshScene``).
 - ``instructions``: one markdown document per trial (and step): what it is, how it scored,
   whether it is on the final front (place k of n in E_x order), then its assembly instructions.
 - ``summary`` (static): the run: the task, the final front with trial numbers, the opening design.
@@ -52,6 +55,9 @@ ERROR = POSTURE + "/error"
 REACHED = POSTURE + "/reached"
 GOAL = POSTURE + "/target"
 ZERO_PARTS = "world/candidate/zero_posture/parts"
+#: The catalog's meshes at target k's posture (``_scene.MeshScene``): outside the cleared root, since
+#: the viewer drops instance poses logged at the time of a recursive Clear of their parent.
+MESHES = "world/meshes/target_{k}"
 BASE = "world/candidate/base"
 SURFACE = "world/candidate/surface"
 INSTRUCTIONS = "instructions"
@@ -104,7 +110,7 @@ def posture_view(k: int, eye: rrb.EyeControls3D | None) -> rrb.Spatial3DView:
     """The 3D view of the candidate at target ``k``: the scene, its parts at that posture, the
     error line and the point reached (and the zero posture of a design the IK did not reach)."""
     contents = [f"+ /{TARGETS}", f"+ /{BASE_REGION}", f"+ /{ENVIRONMENT}/**", f"+ /{BASE}", f"+ /{SURFACE}",
-                f"+ /{POSTURE.format(k=k)}/**", f"+ /{ZERO_PARTS}"]
+                f"+ /{POSTURE.format(k=k)}/**", f"+ /{MESHES.format(k=k)}/**", f"+ /{ZERO_PARTS}"]
     return rrb.Spatial3DView(origin=WORLD, contents=contents, name=f"target {k}", eye_controls=eye)
 
 

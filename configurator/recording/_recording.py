@@ -71,7 +71,7 @@ class Recorder:
         self.derived: dict[Derivation, _Derived | None] = {}
         self.surface = surface_extent(task) if surface_at_base(task) else None
         self.meshes = MeshScene(grammar.catalog)
-        self.mesh_paths = [L.POSTURE.format(k=k) + "/meshes" for k in range(1, len(task.targets) + 1)]
+        self.mesh_paths = [L.MESHES.format(k=k) for k in range(1, len(task.targets) + 1)]
         if self.meshes:
             self.meshes.log_static(rec, self.mesh_paths)
 
@@ -179,7 +179,7 @@ class Recorder:
                 result: CandidateResult | None) -> None:
         """Every mesh entity's instance poses at every target posture: the part instances that
         use it, or one hidden instance (at the base) when none does, no posture was reached or
-        the candidate has no assembly (the root's Clear removed the last trial's poses)."""
+        the candidate has no assembly."""
         reached = geometry is not None and result is not None and bool(result.targets)
         T = geometry.mesh_poses(np.array([tr.q for tr in result.targets], dtype=float), base_xyz) if reached else None
         for k, path in enumerate(self.mesh_paths):

@@ -4,8 +4,8 @@ and per-entity rows batched into Rerun columns. Entity paths and the layout live
 the front plot in ``_front``.
 
 Parts with a mesh (``catalogs/README.md``) are drawn as meshes at the target postures: each
-catalog mesh is one static ``Mesh3D`` per posture entity (``target_<k>/meshes/<kind>_<id>``),
-and each trial gives it one instance pose per part instance (``InstancePoses3D``); their boxes
+catalog mesh is one static ``Mesh3D`` per posture (``world/meshes/target_<k>/<kind>_<id>``), and
+each trial gives it one instance pose per part instance (``InstancePoses3D``); their boxes
 are drawn only when they collide (red), since the boxes are what the collision rule checks. A
 zero posture (a design the IK did not reach, for its overlapping parts) is drawn as boxes."""
 
@@ -214,8 +214,8 @@ class MeshScene:
     def poses(self, geometry: "Geometry | None", T_world_mesh: np.ndarray | None) -> dict[str, tuple[np.ndarray, np.ndarray]]:
         """Per mesh key: (translations (n, 3), rotations (n, 3, 3)) of its instances at one
         posture, ``T_world_mesh`` (M, 4, 4) from :meth:`Geometry.mesh_poses` (None: none drawn).
-        A mesh no instance uses gets one instance of scale 0: an empty list of poses would draw
-        it once, in its entity's frame."""
+        A mesh no instance uses gets one instance of scale :data:`HIDDEN_SCALE`: an empty list
+        of poses would draw it once, in its entity's frame."""
         out: dict[str, tuple[np.ndarray, np.ndarray]] = {key: ([], []) for key in self.parts}  # type: ignore[misc]
         if geometry is not None and T_world_mesh is not None:
             for key, T in zip(geometry.mesh_keys, T_world_mesh):
@@ -225,8 +225,9 @@ class MeshScene:
                 for key, (t, r) in out.items()}
 
 
-#: The instance pose of a mesh that no part uses: scaled to nothing (see MeshScene.poses).
-HIDDEN_SCALE = np.zeros((1, 3))
+#: The instance scale of a mesh that no part uses (see MeshScene.poses): a micrometre per metre,
+#: invisible, and still an invertible transform (a zero scale is a degenerate one).
+HIDDEN_SCALE = np.full((1, 3), 1e-6)
 
 
 class _Derived:

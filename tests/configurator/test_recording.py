@@ -94,14 +94,17 @@ def test_clear_first_so_fewer_parts_leave_nothing(setup: dict) -> None:
     assert box_count(setup, 2) < box_count(setup, 1)
     under = {e for e in rows if e.startswith(L.CANDIDATE + "/") and 2 in rows[e]}
     assert L.ZERO_PARTS not in under and L.PARTS.format(k=1) in under
-    # Nothing at all for the trials that have no assembly, besides the base point: the catalog's
-    # meshes get one instance scaled to nothing (no poses would draw each once at the origin).
-    meshes = {e for e in rows if e.startswith(L.CANDIDATE + "/") and "/meshes/" in e}
+    # Nothing at all for the trials that have no assembly, besides the base point; the catalog's
+    # meshes (outside the cleared root) get one instance scaled to nothing (no poses would draw
+    # each once at the origin).
+    assert {e for e in rows if e.startswith(L.CANDIDATE + "/") and 3 in rows[e]} == {L.BASE}
+    assert not {e for e in rows if e.startswith(L.CANDIDATE + "/") and 4 in rows[e]}
+    meshes = {e for e in rows if e.startswith("world/meshes/")}
     assert len(meshes) == len(setup["task"].targets) * 10  # the actuator-module catalog's 10 meshes
-    assert {e for e in rows if e.startswith(L.CANDIDATE + "/") and 3 in rows[e]} == {L.BASE} | meshes
-    assert {e for e in rows if e.startswith(L.CANDIDATE + "/") and 4 in rows[e]} == meshes
     for e in meshes:
-        assert one(rows, e, 3)["InstancePoses3D:scales"] == one(rows, e, 4)["InstancePoses3D:scales"] == [[0.0] * 3]
+        assert one(rows, e, 3)["InstancePoses3D:scales"] == one(rows, e, 4)["InstancePoses3D:scales"]
+        (scale,) = one(rows, e, 3)["InstancePoses3D:scales"]
+        assert max(scale) < 1e-5
 
 def test_one_front_point_per_feasible_trial(setup: dict) -> None:
     rows, results = setup["rows"], setup["results"]
