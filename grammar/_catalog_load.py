@@ -204,7 +204,8 @@ def _part_fields(t: Table) -> dict[str, Any]:
 
 
 def _mesh(t: Table) -> Mesh:
-    """``mesh = { file, scale, origin }``: the file (relative to the catalog file) is read here,
+    """``mesh = { file, scale, origin }``: the file (relative to the catalog file, else to the
+    shipped catalogs' folder) is read here,
     so a missing or broken mesh is refused with the catalog, not in the middle of a run."""
     m = t.table("mesh")
     m.allow_only(("file", "scale", "origin"))
@@ -219,6 +220,9 @@ def _mesh(t: Table) -> Mesh:
     # A catalog built in code has no file: its mesh paths are taken from the working directory.
     base = Path(t.path).parent if Path(t.path).is_file() else Path.cwd()
     path = (base / name).resolve()
+    if not path.exists() and not Path(name).is_absolute() and (CATALOG_DIR / name).is_file():
+        # A copy of a shipped catalog (catalogs/README.md suggests one) keeps the shipped meshes.
+        path = (CATALOG_DIR / name).resolve()
     try:
         read_mesh(path)
     except MeshFileError as exc:

@@ -139,6 +139,18 @@ def test_copy_of_a_catalog_names_the_meshes_absolutely() -> None:
     assert tables("actuator_module")["modules"][0]["mesh"]["file"] == "meshes/actuator_module.stl"  # the file as written
 
 
+def test_a_copy_of_a_shipped_catalog_keeps_its_meshes(tmp_path: Path) -> None:
+    copy_path = tmp_path / "mine.toml"
+    copy_path.write_text((CATALOG_DIR / "actuator_module.toml").read_text())
+    (module,) = load_catalog(copy_path).modules
+    assert module.mesh.file == str((CATALOG_DIR / "meshes" / "actuator_module.stl").resolve())
+    # A mesh next to the copy comes first.
+    (tmp_path / "meshes").mkdir()
+    (tmp_path / "meshes" / "actuator_module.stl").write_bytes((CATALOG_DIR / "meshes" / "attachment_1.stl").read_bytes())
+    (module,) = load_catalog(copy_path).modules
+    assert module.mesh.file == str((tmp_path / "meshes" / "actuator_module.stl").resolve())
+
+
 def _good_catalog() -> str:
     return (CATALOG_DIR / "actuator_module.toml").read_text().replace('file = "meshes/', f'file = "{CATALOG_DIR}/meshes/')
 
