@@ -57,7 +57,7 @@ BAD = {
     "unknown motion key": (("return = true", "return = true\nspeed = 1"), "motion: speed", "allowed keys are return"),
     "return not a bool": (("return = true", 'return = "yes"'), "motion: return", "must be true or false"),
     "negative hold": (("hold = 1.5", "hold = -1"), "targets[0]: hold", "must be >= 0"),
-    "hold too long": (("hold = 1.5", "hold = 1e6"), "targets[0]: hold", "must be 0 .. 3600 s"),
+    "hold too long": (("hold = 1.5", "hold = 1e6"), "targets[0]: hold", "must be >= 0 and <= 3600"),
     "hold not a number": (("hold = 1.5", 'hold = "1s"'), "targets[0]: hold", "must be a number"),
     "hold without motion": (("[motion]\nreturn = true\n", ""), "targets[0]: hold", "add a [motion] table"),
     "motion not a table": (("[motion]\nreturn = true\n", ""), "motion", "must be a table"),
