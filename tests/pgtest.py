@@ -76,6 +76,15 @@ class Server:
                          str(self.data.parent / "log"), "-w", "start"])
         _wait(self)
 
+    def statements(self, database: str) -> int:
+        """How many statements the server has run for ``database`` so far, from its log (a server
+        started with ``start(log_statements=True)``): one per client request, i.e. a round trip."""
+        log = self.data.parent / "log"
+        prefix = f"[{database}] LOG:  "
+        with open(log, errors="replace") as f:
+            return sum(line.startswith(prefix) and line[len(prefix):].startswith(("statement: ", "execute "))
+                       for line in f)
+
     def stop(self) -> None:
         self.halt()
         shutil.rmtree(self.data.parent, ignore_errors=True)
@@ -87,8 +96,12 @@ def _run(user: str | None, argv: list[str], check: bool = True) -> subprocess.Co
     return subprocess.run(argv, check=check, capture_output=True, text=True)
 
 
-def start() -> Server:
-    """Start a throw-away server; raises RuntimeError saying what is missing."""
+def start(log_statements: bool = False) -> Server:
+    """Start a throw-away server; raises RuntimeError saying what is missing.
+
+    ``log_statements``: the server logs every statement it runs, with its database
+    (``log_statement=all``), for :meth:`Server.statements`.
+    """
     bindir = _bindir()
     if bindir is None:
         return _start_pgserver()
@@ -107,6 +120,8 @@ def start() -> Server:
                 f"--pwfile={pwfile}", "-E", "UTF8", "--no-sync"])
     port = _free_port()
     options = f"-c listen_addresses=127.0.0.1 -c port={port} -c unix_socket_directories={root} -c fsync=off"
+    if log_statements:
+        options += ' -c log_statement=all -c "log_line_prefix=[%d] "'  # pg_ctl runs it through sh
     _run(user, [str(bindir / "pg_ctl"), "-D", str(data), "-o", options, "-l", str(root / "log"), "-w", "start"])
     server = Server(port, data, bindir, user, options)
     _wait(server)

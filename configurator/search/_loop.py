@@ -3,13 +3,16 @@
 ``study.optimize`` on a journal file writes (and fsyncs) one log line per parameter, user
 attribute, constraint and state change: about twenty writes a trial, 15 ms of a 23 ms trial
 with NSGA-II on lighting. Here the sampler works on an in-memory mirror of the study and each
-finished trial goes to the real storage as one ``create_new_trial(template)``: one write a trial.
+finished trial goes to the real storage in one write (search/_storage.py: ``write_finished``; on
+PostgreSQL one request and one transaction).
 
 Other processes on the same study (workers, another machine on a database) are seen: the mirror
 imports the trials the storage has that this process did not write, before a trial once at least
 1 / ``IMPORT_SHARE`` of the study's trials have run here since the last import (every trial while
 the study has fewer than 200). Reading the storage is O(n): done every trial it grew from 0.16 ms (trials 100-200)
-to 0.95 ms (900-1000) on lighting, a third of the growth of the time outside evaluation.
+to 0.95 ms (900-1000) on lighting, a third of the growth of the time outside evaluation. On
+PostgreSQL the write tells how many finished trials the study holds besides this process's: the
+storage is read only when that is more than the mirror has (and then only the new trials).
 """
 
 from __future__ import annotations
@@ -20,7 +23,8 @@ from typing import Callable, Sequence
 import optuna
 from optuna.trial import FrozenTrial, TrialState
 
-from ._optuna import optimize_loop, storage_of, study_id, trial_id
+from ._optuna import optimize_loop, trial_id
+from ._storage import finished_trials, write_finished
 
 Callback = Callable[[optuna.Study, FrozenTrial], None]
 FINISHED = (TrialState.COMPLETE, TrialState.FAIL, TrialState.PRUNED)
@@ -37,14 +41,19 @@ class MirroredLoop:
                                           storage=optuna.storages.InMemoryStorage())
         self._known: set[int] = set()  # trial ids of the real storage already in the mirror
         self._since_import = 0  # trials run here since the storage was last read
+        self._unseen: int | None = None  # finished trials the storage has beyond _known (None: unknown)
         self.sampler_seconds = self.storage_seconds = 0.0
 
     def _import(self) -> None:
         if self._since_import and self._since_import < len(self._known) // IMPORT_SHARE:
             self._since_import += 1
             return
+        if self._unseen == 0:  # the last write saw nothing new: reading would find nothing
+            self._since_import += 1
+            return
         self._since_import = 1
-        new = [t for t in self.study.get_trials(deepcopy=False, states=FINISHED) if trial_id(t) not in self._known]
+        new = finished_trials(self.study, self._known)
+        self._unseen = None
         for t in new:
             self._known.add(trial_id(t))
         if new:
@@ -57,7 +66,6 @@ class MirroredLoop:
         An exception in ``catch`` fails its trial alone; any other is recorded as the trial's
         failure, ends the loop and propagates (as in ``study.optimize``).
         """
-        storage, sid = storage_of(self.study), study_id(self.study)
         # study.stop() is allowed only inside an optimize loop: this is one.
         with optimize_loop(self.study) as stop_requested:
             for _ in range(n_trials):
@@ -73,13 +81,13 @@ class MirroredLoop:
                 except BaseException:
                     # As study.optimize: the interrupted trial is recorded as failed, then the error goes on.
                     frozen = self.mirror.tell(trial, None, state=TrialState.FAIL, skip_if_finished=False)
-                    storage.create_new_trial(sid, template_trial=frozen)
+                    write_finished(self.study, frozen)
                     raise
                 started = time.perf_counter()
                 frozen = self.mirror.tell(trial, values, state=state, skip_if_finished=False)
-                tid = storage.create_new_trial(sid, template_trial=frozen)
-                self._known.add(tid)
-                persisted = storage.get_trial(tid)
+                persisted, others = write_finished(self.study, frozen)
+                self._unseen = None if others is None else others - len(self._known)
+                self._known.add(trial_id(persisted))
                 self.storage_seconds += time.perf_counter() - started
                 for callback in callbacks:
                     callback(self.study, persisted)

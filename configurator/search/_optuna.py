@@ -4,7 +4,9 @@ The rest of the package uses Optuna's public API and the names here. Each piece 
 reason the public API has no answer to:
 
 - ids: ``study._storage``, ``study._study_id``, ``trial._trial_id``: the storage calls that
-  record a trial's owner, fail a dead process's trial, or write a whole trial at once take ids.
+  record a trial's owner, fail a dead process's trial, or write a whole trial at once take ids;
+  :func:`renumbered` gives a written template its storage id; :func:`backend_of` unwraps the
+  cache Optuna puts around an RDB storage (``_CachedStorage._backend``).
 - :func:`optimize_loop`: ``study.stop()`` works only inside ``study.optimize``
   (``_thread_local.in_optimize_loop``, ``_stop_flag``); the project's own trial loop
   (search/_loop.py) keeps callbacks that call it working.
@@ -17,6 +19,11 @@ reason the public API has no answer to:
   fallback, and the search-space groups ``sample_relative`` walks, under public names.
 - :class:`SearchSpaceGroups`: Optuna's group decomposition of a conditional space
   (``optuna.search_space.group_decomposed._SearchSpaceGroup``), updated with new trials only.
+- :func:`pg_write_trial_sql`, :func:`pg_read_trials`: Optuna's RDB schema
+  (``optuna/storages/_rdb/models.py``: tables, columns, enum types, naive UTC datetimes, how
+  values and infinities are stored), written and read in one request to PostgreSQL each:
+  ``RDBStorage.create_new_trial(template_trial=...)`` takes about 60 round trips for a trial of
+  lighting, ``get_trial`` 8 (search/_storage.py, :class:`~._storage.PostgresStorage`).
 
 tests/configurator/test_optuna_contract.py checks each piece: present, called as here, and
 behaving as relied on. An Optuna release that changes one fails there, loudly, not in a search;
@@ -27,7 +34,10 @@ from __future__ import annotations
 
 import contextlib
 import copy
-from typing import Any, Callable, Iterator
+import datetime
+import json
+import math
+from typing import Any, Callable, Iterable, Iterator
 
 import numpy as np
 import optuna
@@ -49,6 +59,14 @@ def storage_of(study: optuna.Study) -> optuna.storages.BaseStorage:
     return study._storage
 
 
+def backend_of(study: optuna.Study) -> optuna.storages.BaseStorage:
+    """The storage the study was opened on: Optuna wraps an RDBStorage in a trial cache
+    (``optuna.storages._cached_storage._CachedStorage._backend``), which reads new trials by id
+    and so sees trials written past it."""
+    storage = storage_of(study)
+    return getattr(storage, "_backend", storage)
+
+
 def study_id(study: optuna.Study) -> int:
     """The study's id in its storage (what the storage's study calls take)."""
     return study._study_id
@@ -57,6 +75,14 @@ def study_id(study: optuna.Study) -> int:
 def trial_id(trial: optuna.Trial | FrozenTrial) -> int:
     """The trial's id in its storage (unique across the storage's studies; not its number)."""
     return trial._trial_id
+
+
+def renumbered(trial: FrozenTrial, number: int, storage_id: int) -> FrozenTrial:
+    """A copy of ``trial`` with the number and id a storage gave it (as ``create_new_trial``
+    returns a template it wrote)."""
+    stored = copy.deepcopy(trial)
+    stored.number, stored._trial_id = number, storage_id
+    return stored
 
 
 def set_trial_system_attr(trial: optuna.Trial, key: str, value: Any) -> None:
@@ -176,3 +202,120 @@ class TPEBase(optuna.samplers.TPESampler):
     def _sample(self, study: optuna.Study, trial: FrozenTrial,
                 search_space: dict[str, BaseDistribution]) -> dict[str, Any]:
         return self.sample_params(study, trial, search_space)
+
+
+#: The finished trial states, as Optuna's RDB schema spells them (enum ``trialstate``).
+PG_FINISHED = ("COMPLETE", "FAIL", "PRUNED")
+
+
+def _utc_naive(moment: datetime.datetime | None) -> str | None:
+    """A FrozenTrial's (naive, local) time as the RDB schema stores it: naive UTC."""
+    return None if moment is None else moment.astimezone(datetime.timezone.utc).replace(tzinfo=None).isoformat()
+
+
+def _local_naive(moment: datetime.datetime | None) -> datetime.datetime | None:
+    return None if moment is None else moment.replace(tzinfo=datetime.timezone.utc).astimezone().replace(tzinfo=None)
+
+
+def _stored(value: float, nan: bool = False) -> list[Any]:
+    """A value as the schema stores it: [value or None, type] (infinities as a type, no value)."""
+    if value == math.inf:
+        return [None, "INF_POS"]
+    if value == -math.inf:
+        return [None, "INF_NEG"]
+    if nan and math.isnan(value):
+        return [None, "NAN"]
+    return [repr(float(value)), "FINITE"]
+
+
+def pg_write_trial_sql(study: int, trial: FrozenTrial) -> str:
+    """One request that writes a finished ``trial`` into study ``study`` as
+    ``RDBStorage.create_new_trial(study, template_trial=trial)`` does, in one transaction.
+
+    Its last result is one row (trial id, number, finished trials of the study other than this
+    one). The number is the count of the study's trials, counted under the lock on the study's
+    row that Optuna's own writers take, so it is unique among them. Parameters go in their
+    order (Optuna reads them back by id).
+    """
+    from psycopg import sql
+
+    values = [] if trial.values is None else list(trial.values)
+    doc = {
+        "start": _utc_naive(trial.datetime_start), "complete": _utc_naive(trial.datetime_complete),
+        "params": [[name, repr(float(trial.distributions[name].to_internal_repr(value))),
+                    optuna.distributions.distribution_to_json(trial.distributions[name])]
+                   for name, value in trial.params.items()],
+        "values": [[k, *_stored(v)] for k, v in enumerate(values)],
+        "user": [[k, json.dumps(v)] for k, v in trial.user_attrs.items()],
+        "system": [[k, json.dumps(v)] for k, v in trial.system_attrs.items()],
+        "steps": [[step, *_stored(v, nan=True)] for step, v in trial.intermediate_values.items()],
+    }
+    # A simple-protocol request of several statements is one transaction (rolled back whole on
+    # an error); each statement sees the rows committed before it began (READ COMMITTED).
+    return sql.SQL("""SELECT study_id FROM studies WHERE study_id = {sid} FOR UPDATE;
+WITH doc AS (SELECT {doc}::jsonb AS d),
+new AS (INSERT INTO trials (number, study_id, state, datetime_start, datetime_complete)
+        SELECT (SELECT count(*) FROM trials WHERE study_id = {sid}), {sid}, {state}::trialstate,
+               (d->>'start')::timestamp, (d->>'complete')::timestamp FROM doc
+        RETURNING trial_id, number),
+params AS (INSERT INTO trial_params (trial_id, param_name, param_value, distribution_json)
+           SELECT new.trial_id, e.x->>0, (e.x->>1)::float8, e.x->>2
+           FROM new, doc, jsonb_array_elements(d->'params') WITH ORDINALITY AS e(x, i) ORDER BY e.i),
+vals AS (INSERT INTO trial_values (trial_id, objective, value, value_type)
+         SELECT new.trial_id, (e.x->>0)::int, (e.x->>1)::float8, (e.x->>2)::trialvaluetype
+         FROM new, doc, jsonb_array_elements(d->'values') AS e(x)),
+users AS (INSERT INTO trial_user_attributes (trial_id, key, value_json)
+          SELECT new.trial_id, e.x->>0, e.x->>1 FROM new, doc, jsonb_array_elements(d->'user') AS e(x)),
+systems AS (INSERT INTO trial_system_attributes (trial_id, key, value_json)
+            SELECT new.trial_id, e.x->>0, e.x->>1 FROM new, doc, jsonb_array_elements(d->'system') AS e(x)),
+steps AS (INSERT INTO trial_intermediate_values (trial_id, step, intermediate_value, intermediate_value_type)
+          SELECT new.trial_id, (e.x->>0)::int, (e.x->>1)::float8, (e.x->>2)::trialintermediatevaluetype
+          FROM new, doc, jsonb_array_elements(d->'steps') AS e(x))
+SELECT trial_id, number,
+       (SELECT count(*) FROM trials WHERE study_id = {sid} AND state IN ('COMPLETE', 'FAIL', 'PRUNED'))
+FROM new""").format(sid=sql.Literal(int(study)), doc=sql.Literal(json.dumps(doc)),
+                    state=sql.Literal(trial.state.name))
+
+
+_PG_READ = """SELECT t.trial_id, t.number, t.state::text, t.datetime_start, t.datetime_complete,
+  (SELECT coalesce(json_agg(json_build_array(p.param_name, p.param_value, p.distribution_json) ORDER BY p.param_id), '[]')
+   FROM trial_params p WHERE p.trial_id = t.trial_id),
+  (SELECT coalesce(json_agg(json_build_array(v.objective, v.value, v.value_type::text)), '[]')
+   FROM trial_values v WHERE v.trial_id = t.trial_id),
+  (SELECT coalesce(json_agg(json_build_array(a.key, a.value_json)), '[]')
+   FROM trial_user_attributes a WHERE a.trial_id = t.trial_id),
+  (SELECT coalesce(json_agg(json_build_array(a.key, a.value_json)), '[]')
+   FROM trial_system_attributes a WHERE a.trial_id = t.trial_id),
+  (SELECT coalesce(json_agg(json_build_array(s.step, s.intermediate_value, s.intermediate_value_type::text)), '[]')
+   FROM trial_intermediate_values s WHERE s.trial_id = t.trial_id)
+FROM trials t WHERE """
+
+
+def _loaded(value: float | None, kind: str) -> float:
+    return {"INF_POS": math.inf, "INF_NEG": -math.inf, "NAN": math.nan}.get(kind, value)  # type: ignore[arg-type]
+
+
+def pg_read_trials(conn: Any, study: int | None = None, exclude: Iterable[int] = (),
+                   trial: int | None = None) -> list[FrozenTrial]:
+    """In one request on the psycopg connection ``conn``: trial ``trial``, or the finished trials
+    of study ``study`` whose ids are not in ``exclude``, in id order, as Optuna's RDBStorage
+    builds them (``_build_frozen_trial_from_trial_model``)."""
+    if trial is not None:
+        rows = conn.execute(_PG_READ + "t.trial_id = %s", (int(trial),)).fetchall()
+    else:
+        rows = conn.execute(_PG_READ + "t.study_id = %s AND t.state IN ('COMPLETE', 'FAIL', 'PRUNED') "
+                            "AND NOT (t.trial_id = ANY(%s)) ORDER BY t.trial_id",
+                            (int(study), sorted(exclude))).fetchall()  # type: ignore[arg-type]
+    trials = []
+    for tid, number, state, start, complete, params, values, user, system, steps in rows:
+        dists = {name: optuna.distributions.json_to_distribution(d) for name, _, d in params}
+        ordered = [0.0] * len(values)
+        for objective, value, kind in values:
+            ordered[objective] = _loaded(value, kind)
+        trials.append(FrozenTrial(
+            number=number, state=TrialState[state], value=None, values=ordered or None,
+            datetime_start=_local_naive(start), datetime_complete=_local_naive(complete),
+            params={name: dists[name].to_external_repr(v) for name, v, _ in params}, distributions=dists,
+            user_attrs={k: json.loads(v) for k, v in user}, system_attrs={k: json.loads(v) for k, v in system},
+            intermediate_values={step: _loaded(v, kind) for step, v, kind in steps}, trial_id=tid))
+    return trials

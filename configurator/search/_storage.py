@@ -6,6 +6,10 @@ Everything here is about surviving: a journal lock that a killed process cannot 
 is left as it is), a journal read without writing a byte (``report`` on a read-only folder), a
 PostgreSQL schema created by two hosts at once (under an advisory lock), connection problems
 and a connection lost mid-run as one line, and RUNNING trials whose process is gone.
+
+On PostgreSQL (through psycopg 3) the study is a :class:`PostgresStorage`: Optuna's RDB storage
+whose finished trial is one request and one transaction (as the journal's one line a trial),
+and whose reads of trials are one request each.
 """
 
 from __future__ import annotations
@@ -26,7 +30,8 @@ import optuna
 from .._errors import ConfiguratorError, RunFailed
 from .._files import JOURNAL_NAME, RUN_INFO_NAME
 from .._lock import lock, shared_lock, unlock
-from ._optuna import JournalFileLock, fail_trial, set_trial_system_attr
+from ._optuna import (JournalFileLock, fail_trial, pg_read_trials, pg_write_trial_sql, renumbered,
+                      set_trial_system_attr, backend_of, storage_of, study_id, trial_id)
 
 #: RDB heartbeats [s]: a trial on another host whose process stops beating for GRACE_S is failed.
 HEARTBEAT_S, GRACE_S = 10, 30
@@ -35,6 +40,9 @@ HEARTBEAT_S, GRACE_S = 10, 30
 OWNERLESS_S = 60.0
 #: Trial system attribute holding [host, pid] of the process that runs the trial.
 ATTR_OWNER = "configurator:owner"
+#: PostgreSQL studies open as :class:`PostgresStorage` (False: Optuna's RDBStorage as it is; the
+#: baseline row of benchmarks/storage.py, in its own process).
+BATCHED_POSTGRES = True
 #: Key of the PostgreSQL advisory lock the configurator takes (any fixed 64-bit number).
 _PG_LOCK_KEY = 0x636F6E666967
 
@@ -262,13 +270,78 @@ def _open_rdb(url: str) -> optuna.storages.BaseStorage:
         # Two hosts starting on an empty database would race creating the tables: hold the lock.
         with lock(), warnings.catch_warnings():
             warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)  # heartbeats: stable since 2.x
-            storage = optuna.storages.RDBStorage(url, heartbeat_interval=HEARTBEAT_S, grace_period=GRACE_S)
+            fast = BATCHED_POSTGRES and postgres and engine.dialect.driver == "psycopg"
+            storage = (PostgresStorage if fast else optuna.storages.RDBStorage)(
+                url, heartbeat_interval=HEARTBEAT_S, grace_period=GRACE_S)
     except (sa_exc.SQLAlchemyError, optuna.exceptions.StorageInternalError, RuntimeError) as exc:
         raise StorageError(f"--storage {shown}: {_one_line(exc)}") from None
     finally:
         engine.dispose()
     _LOCKS[storage] = lock
     return storage
+
+
+class PostgresStorage(optuna.storages.RDBStorage):
+    """Optuna's RDB storage on PostgreSQL with a finished trial written in one request.
+
+    ``RDBStorage.create_new_trial(template_trial=...)`` checks and inserts a row at a time: about
+    60 round trips for a trial of lighting, ``get_trial`` 8 more. Here :meth:`write_finished` is
+    one request (one transaction: a kill leaves the trial whole or absent), :meth:`get_trial` and
+    :meth:`finished_trials` one each, on a connection of this storage's own in autocommit mode.
+    Everything else is Optuna's.
+    """
+
+    _conn: object = None
+
+    def _connection(self):  # type: ignore[no-untyped-def]
+        if self._conn is None or self._conn.closed:
+            conn = self.engine.raw_connection().driver_connection
+            conn.autocommit = True
+            self._conn = conn
+        return self._conn
+
+    def __getstate__(self) -> dict:
+        state = super().__getstate__()
+        state.pop("_conn", None)
+        return state
+
+    def write_finished(self, study: int, trial: optuna.trial.FrozenTrial) -> tuple[optuna.trial.FrozenTrial, int]:
+        """Write the finished ``trial`` (as ``create_new_trial(study, template_trial=trial)``);
+        returns it as stored and how many finished trials the study held besides it."""
+        cur = self._connection().execute(pg_write_trial_sql(study, trial))
+        while cur.nextset():  # the last statement's row
+            pass
+        tid, number, others = cur.fetchone()
+        return renumbered(trial, number, tid), int(others)
+
+    def finished_trials(self, study: int, known: set[int]) -> list[optuna.trial.FrozenTrial]:
+        """The study's finished trials whose ids are not in ``known``, in id order."""
+        return pg_read_trials(self._connection(), study=study, exclude=known)
+
+    def get_trial(self, trial_id: int) -> optuna.trial.FrozenTrial:
+        found = pg_read_trials(self._connection(), trial=trial_id)
+        if not found:
+            raise KeyError(f"No trial with trial_id {trial_id} exists.")
+        return found[0]
+
+
+def write_finished(study: optuna.Study, trial: optuna.trial.FrozenTrial) -> tuple[optuna.trial.FrozenTrial, int | None]:
+    """Write a finished trial into ``study``'s storage in one write: returns it as stored and, on
+    PostgreSQL, how many finished trials the study held besides it (None elsewhere)."""
+    storage, sid = backend_of(study), study_id(study)
+    if isinstance(storage, PostgresStorage):
+        return storage.write_finished(sid, trial)
+    storage = storage_of(study)
+    return storage.get_trial(storage.create_new_trial(sid, template_trial=trial)), None
+
+
+def finished_trials(study: optuna.Study, known: set[int]) -> list[optuna.trial.FrozenTrial]:
+    """``study``'s finished trials whose storage ids are not in ``known``, in id order."""
+    storage = backend_of(study)
+    if isinstance(storage, PostgresStorage):
+        return storage.finished_trials(study_id(study), known)
+    states = (optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.FAIL, optuna.trial.TrialState.PRUNED)
+    return [t for t in study.get_trials(deepcopy=False, states=states) if trial_id(t) not in known]
 
 
 def lost_connection(exc: BaseException, url: str | None) -> RunFailed | None:
@@ -282,7 +355,7 @@ def lost_connection(exc: BaseException, url: str | None) -> RunFailed | None:
     cause: BaseException | None = exc
     while cause is not None and id(cause) not in seen:
         seen.add(id(cause))
-        if isinstance(cause, (sa_exc.OperationalError, sa_exc.InterfaceError)) or (
+        if isinstance(cause, (sa_exc.OperationalError, sa_exc.InterfaceError, *_psycopg_lost())) or (
                 isinstance(cause, sa_exc.DBAPIError) and cause.connection_invalidated):
             return RunFailed(f"lost the connection to the database {describe_url(url)} ({_one_line(cause)}); the "
                              "finished trials are in the study; resume with the same configurator solve command "
@@ -290,6 +363,15 @@ def lost_connection(exc: BaseException, url: str | None) -> RunFailed | None:
         cause = cause.__cause__ if cause.__cause__ is not None else (
             None if cause.__suppress_context__ else cause.__context__)
     return None
+
+
+def _psycopg_lost() -> tuple[type[BaseException], ...]:
+    """psycopg's own lost-connection errors (PostgresStorage's requests go to psycopg directly)."""
+    try:
+        import psycopg
+    except ModuleNotFoundError:
+        return ()
+    return (psycopg.OperationalError, psycopg.InterfaceError)
 
 
 def _one_line(exc: BaseException) -> str:

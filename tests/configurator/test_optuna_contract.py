@@ -22,9 +22,10 @@ from optuna.storages.journal import JournalFileBackend
 from optuna.trial import FrozenTrial, TrialState
 
 from configurator.search import _optuna as adapter
-from configurator.search._optuna import (JournalFileLock, SearchSpaceGroups, TPEBase, cached_finished_trials,
-                                         fail_trial, optimize_loop, set_trial_system_attr, storage_of, study_id,
-                                         trial_id)
+from configurator.search._optuna import (JournalFileLock, SearchSpaceGroups, TPEBase, backend_of,
+                                         cached_finished_trials, fail_trial, optimize_loop, pg_read_trials,
+                                         pg_write_trial_sql, renumbered, set_trial_system_attr, storage_of,
+                                         study_id, trial_id)
 from configurator.search._sampler import RefitTPE
 
 
@@ -300,3 +301,80 @@ def test_fixed_trial_replays_parameters_and_records_distributions() -> None:
     with pytest.raises(ValueError, match="not found"):
         fixed.suggest_float("missing", 0.0, 1.0)
     assert not math.isnan(fixed.params["x"])
+
+
+# --- Optuna's RDB schema on PostgreSQL (search/_storage.py's PostgresStorage), on a real server.
+
+@pytest.fixture(scope="module")
+def pg_url() -> str:
+    import pgtest
+
+    server = pgtest.start()
+    try:
+        yield server.fresh_database()
+    finally:
+        server.stop()
+
+
+def _rich_trial(mirror: optuna.Study, k: int) -> FrozenTrial:
+    """A finished trial using every field the schema stores: float (log), int and categorical
+    parameters in a set order, two values (one infinite), attributes, a constraint, steps."""
+    trial = mirror.ask()
+    trial.suggest_categorical("c", ["a", "b", None])
+    trial.suggest_float("x", 1e-3, 2.0, log=True)
+    trial.suggest_int("n", 0, 9)
+    trial.set_user_attr("design", {"base": "b", "lengths": [None, 0.1 * k], "k": k})
+    trial.set_constraint("overlap", 0.25 - k)
+    set_trial_system_attr(trial, "configurator:owner", ["h", k])
+    for step, value in ((0, 0.5), (3, float("nan"))):  # Trial.report is single-objective only
+        storage_of(mirror).set_trial_intermediate_value(trial_id(trial), step, value)
+    return mirror.tell(trial, (1.0 / 3.0 + k, float("inf") if k == 1 else -2.5e-300))
+
+
+_FIELDS = ("number", "state", "params", "distributions", "user_attrs", "system_attrs", "values",
+           "datetime_start", "datetime_complete")
+
+
+def _same(a: FrozenTrial, b: FrozenTrial) -> None:
+    for field in _FIELDS:
+        assert getattr(a, field) == getattr(b, field), field
+    assert list(a.params) == list(b.params)  # the order too: samplers walk it
+    assert a.intermediate_values[0] == b.intermediate_values[0] == 0.5
+    assert math.isnan(a.intermediate_values[3]) and math.isnan(b.intermediate_values[3])
+
+
+def test_one_request_writes_a_trial_as_create_new_trial_does(pg_url: str) -> None:
+    import psycopg
+
+    storage = optuna.storages.RDBStorage(pg_url)
+    study = optuna.create_study(storage=storage, directions=["minimize", "minimize"], study_name="w")
+    study.optimize(lambda t: (t.suggest_float("y", 0, 1), 1.0), n_trials=2)  # Optuna's own trials first
+    mirror = optuna.create_study(directions=["minimize", "minimize"])
+    templates = [_rich_trial(mirror, k) for k in range(3)]
+    with psycopg.connect(pg_url, autocommit=True) as conn:
+        for k, frozen in enumerate(templates):
+            cur = conn.execute(pg_write_trial_sql(study_id(study), frozen))
+            while cur.nextset():
+                pass
+            tid, number, others = cur.fetchone()
+            assert number == 2 + k and others == 2 + k  # numbered after every trial; the finished others
+            stored = storage.get_trial(tid)  # Optuna's reader: the schema was written as it expects
+            _same(stored, renumbered(frozen, number, tid))
+            assert stored.constraints == {"overlap": 0.25 - k} and trial_id(stored) == tid
+        assert study.get_trials(deepcopy=False)[-1].number == 4  # Optuna's trial cache sees them
+        assert backend_of(study) is storage and storage_of(study) is not storage  # the cache around it
+        # The reader gives what Optuna's does, for Optuna's trials and ours, skipping the known ones.
+        optunas = storage.get_all_trials(study_id(study))
+        ours = pg_read_trials(conn, study=study_id(study))
+        assert [t.number for t in ours] == [0, 1, 2, 3, 4]
+        for a, b in zip(ours[2:], optunas[2:]):
+            _same(a, b)
+        assert ours[:2] == optunas[:2]
+        assert [trial_id(t) for t in pg_read_trials(conn, study=study_id(study),
+                                                    exclude={trial_id(optunas[0]), trial_id(optunas[3])})] == \
+            [trial_id(optunas[k]) for k in (1, 2, 4)]
+        _same(pg_read_trials(conn, trial=trial_id(optunas[3]))[0], optunas[3])
+        assert pg_read_trials(conn, trial=10**9) == []
+        # Running trials are not finished trials.
+        study.ask()
+        assert len(pg_read_trials(conn, study=study_id(study))) == 5
