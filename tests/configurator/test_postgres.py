@@ -6,6 +6,7 @@ of them and a resume, and connection problems as one line each.
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
@@ -107,6 +108,10 @@ def test_kill_9_of_one_solve_then_resume(server: pgtest.Server, tmp_path: Path) 
         victim.wait()
     _, err = survivor.communicate(timeout=300)
     assert survivor.returncode == 0, err
+    # A trial is one transaction: the kill left each trial whole or absent, never a part of one.
+    for t in _trials(url):
+        assert t.state.is_finished() and ATTR_OWNER in t.system_attrs and len(t.params) >= 2, t
+        assert t.state != optuna.trial.TrialState.COMPLETE or (len(t.values) == 2 and "result" in t.user_attrs), t
     before = {t.number for t in _trials(url) if t.state == optuna.trial.TrialState.COMPLETE}
     assert main(["solve", str(task), "--out", str(tmp_path / "a"), *flags, "--trials", "3"]) == 0
     after = _trials(url)
@@ -196,3 +201,56 @@ def test_a_connection_lost_mid_run_is_one_line_and_the_run_resumes() -> None:
         assert len([t for t in _trials(url) if t.state == optuna.trial.TrialState.COMPLETE]) == len(done) + 2
     finally:
         own.stop()
+
+
+@pytest.fixture(scope="module")
+def logging_server() -> pgtest.Server:
+    s = pgtest.start(log_statements=True)
+    yield s
+    s.stop()
+
+
+def _round_trips(server: pgtest.Server, task: Path, tmp_path: Path, trials: int, workers: int) -> int:
+    """Statements the server ran for one solve of ``trials`` trials on a fresh database."""
+    url = server.fresh_database()
+    database = url.rsplit("/", 1)[1]
+    before = server.statements(database)
+    assert main(["solve", str(task), "--storage", url, "--out", str(tmp_path / database), "--quiet",
+                 "--no-recording", "--trials", str(trials), "--workers", str(workers)]) == 0
+    assert len(_trials(url)) == trials
+    return server.statements(database) - before
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_a_trial_is_at_most_five_round_trips(logging_server: pgtest.Server, tmp_path: Path, workers: int) -> None:
+    # Counted by the server (log_statement=all): what two solves of 8 and 24 trials differ by is
+    # what 16 trials cost, without the run's own opening and final read.
+    task = _task(tmp_path)
+    few, many = (_round_trips(logging_server, task, tmp_path, n, workers) for n in (8, 24))
+    per_trial = (many - few) / 16
+    # One process: the trial's one write (it sees nothing new, so no read); two: plus reading the
+    # other's trial, and the main process reading the worker's trials for the progress report.
+    assert per_trial <= (1.0 if workers == 1 else 5.0), (few, many)
+    assert many / 24 < 77 / 4  # the whole run, opening and results included: Optuna's RDB path was 77 a trial
+
+
+def test_a_seed_gives_the_same_trials_on_the_journal_and_on_postgresql(server: pgtest.Server, tmp_path: Path) -> None:
+    # The task's default sampler (TPE, refitted) past its random start-up trials.
+    task = tmp_path / "same.toml"
+    task.write_text(two_joint_task("same", 30).replace('sampler = "random"\n', ""))
+    url = server.fresh_database()
+    flags = ["--quiet", "--no-recording"]
+    assert main(["solve", str(task), "--out", str(tmp_path / "journal"), *flags]) == 0
+    assert main(["solve", str(task), "--out", str(tmp_path / "pg"), "--storage", url, *flags]) == 0
+    journal = optuna.load_study(study_name="same", storage=open_storage(tmp_path / "journal", None, read_only=True))
+    on_pg = optuna.load_study(study_name="same", storage=open_storage(Path("."), url))
+    a, b = journal.get_trials(deepcopy=False), on_pg.get_trials(deepcopy=False)
+    assert len(a) == len(b) == 30
+    timeless = lambda t: {k: v for k, v in t.user_attrs.items() if k != "eval_seconds"}  # noqa: E731 - a clock
+    for x, y in zip(a, b):
+        assert (x.number, x.state, x.params, x.values, timeless(x)) == (y.number, y.state, y.params, y.values,
+                                                                        timeless(y))
+        assert x.constraints == y.constraints and x.distributions == y.distributions
+    assert len({tuple(t.values) for t in a if t.values}) > 5  # a real search, not one design 30 times
+    front = json.loads((tmp_path / "journal" / "pareto.json").read_text())
+    assert front == json.loads((tmp_path / "pg" / "pareto.json").read_text())
