@@ -1,24 +1,31 @@
-"""Study storage under load: trials per second and database round trips, journal file vs PostgreSQL.
+"""Study storage under load: trials per second, CPU and database round trips a trial, journal file vs PostgreSQL.
 
 One task (the lighting example's catalog and targets, random sampler so that the sampler's cost
-does not hide the storage's), ``--trials`` trials on one fresh study per row, wall time of the
-whole ``cf.solve`` (worker start-up, study checks and reading the results included), with 1, 2
-and 4 processes (``--processes``). PostgreSQL is a throw-away server started like the tests do
-(tests/pgtest.py: Debian binaries, bound to 127.0.0.1) that logs every statement
-(``log_statement=all``): ``round trips/trial`` is the statements it ran for the row's database
-over the trials (every client request is one; the run's own opening, checks and final read of
-the study are in it). ``--url`` uses a
-database of yours instead (no round-trip count). The baseline row ``postgresql-optuna`` is
-Optuna's own RDBStorage (the project's storage before issue 25) with 1 process. Run from the
-repository root:
+does not hide the storage's), ``--trials`` trials on a fresh study per row, with 1, 2 and 4
+processes (``--processes``), each row run ``--repeats`` times in turn with the others (the
+median is shown: other work on the machine comes and goes). PostgreSQL is a throw-away server
+started like the tests do (tests/pgtest.py: Debian binaries, bound to 127.0.0.1, logging every
+statement with ``log_statement=all``). Columns:
 
-    .venv/bin/python benchmarks/storage.py [--trials 400] [--processes 1,2,4] [--url postgresql://...]
+- ``steady/s``: trials per second while every process ran (:func:`steady_rate`), ``wall/s``
+  over the whole ``cf.solve`` (worker start-up, study checks and the final read included);
+- ``client ms``: CPU time of the solve's processes a trial (every process, the server not);
+- ``server ms``: CPU time of the database server a trial;
+- ``trips``: statements the server ran for the row's database a trial (every client request is
+  one; the run's opening, checks and final read are in it).
+
+``postgresql-optuna`` is Optuna's own RDBStorage (the project's PostgreSQL path before issue 25)
+with 1 process, the baseline of ``postgresql``. Run from the repository root:
+
+    .venv/bin/python benchmarks/storage.py [--trials 600] [--processes 1,2,4] [--repeats 3]
 """
 
 from __future__ import annotations
 
 import argparse
 import multiprocessing
+import resource
+import statistics
 import sys
 import tempfile
 import time
@@ -31,6 +38,12 @@ sys.path.insert(0, str(ROOT))
 import configurator as cf  # noqa: E402
 
 
+def _cpu() -> float:
+    """CPU seconds of this process and its ended children (the solve's workers)."""
+    return sum(getattr(resource.getrusage(who), f) for who in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN)
+               for f in ("ru_utime", "ru_stime"))
+
+
 def _baseline(task: cf.Task, trials: int, url: str, folder: str, out: "multiprocessing.Queue") -> None:
     """One process on Optuna's own RDBStorage (in a process of its own: the switch is module state)."""
     from configurator.search import _storage
@@ -39,65 +52,112 @@ def _baseline(task: cf.Task, trials: int, url: str, folder: str, out: "multiproc
     out.put(one(task, trials, 1, url, Path(folder)))
 
 
-def one(task: cf.Task, trials: int, processes: int, url: str | None, folder: Path) -> tuple[float, int]:
-    """Seconds for ``trials`` trials in ``processes`` processes, and how many trials the study holds."""
+def one(task: cf.Task, trials: int, processes: int, url: str | None, folder: Path) -> tuple[float, int, float | None]:
+    """Seconds for ``trials`` trials in ``processes`` processes, how many trials the study holds,
+    and the trials per second while every process ran (:func:`steady_rate`)."""
     named = task.with_overrides(trials=trials)
     started = time.perf_counter()
     run = cf.solve(named, out=folder, storage=url, workers=processes, write=False)
     seconds = time.perf_counter() - started
-    return seconds, len(run.trials())
+    return seconds, len(run.trials()), steady_rate(run.study.get_trials(deepcopy=False))
+
+
+def steady_rate(trials: list) -> float | None:
+    """Trials per second between the moment every process had finished a trial and the moment
+    the first process finished its last, from the trials' completion times (each process stamps
+    its own): the search's rate without worker start-up and the uneven end. None when no such
+    moment exists (a process ended before the last one started)."""
+    from configurator.search._storage import ATTR_OWNER
+
+    by_process: dict[tuple, list] = {}
+    for t in trials:
+        by_process.setdefault(tuple(t.system_attrs[ATTR_OWNER]), []).append(t.datetime_complete)
+    begin = max(min(times) for times in by_process.values())
+    end = min(max(times) for times in by_process.values())
+    inside = sum(begin < t.datetime_complete <= end for t in trials)
+    return inside / (end - begin).total_seconds() if end > begin and inside >= 10 else None
+
+
+def _row(storage: str, processes: int, trials: int, base: cf.Task, server, tmp: Path) -> dict:
+    # A study and a database of its own per run.
+    task = cf.Task.from_dict({**base.document, "name": f"bench-{uuid.uuid4().hex[:8]}"},
+                             source=base.path).with_overrides(sampler="random")
+    url = None if storage == "journal" else server.fresh_database()
+    database = url.rsplit("/", 1)[1] if url else None
+    statements, server_cpu, cpu = (server.statements(database) if url else 0), server.cpu_seconds(), _cpu()
+    folder = tmp / task.name
+    if storage == "postgresql-optuna":
+        context = multiprocessing.get_context("spawn")
+        out = context.Queue()
+        proc = context.Process(target=_baseline, args=(task, trials, url, str(folder), out))
+        proc.start()
+        seconds, held, steady = out.get()
+        proc.join()
+    else:
+        seconds, held, steady = one(task, trials, processes, url, folder)
+    return {"seconds": seconds, "held": held, "steady": steady, "client": (_cpu() - cpu) / held,
+            "server": (server.cpu_seconds() - server_cpu) / held,
+            "trips": (server.statements(database) - statements) / held if url else None}
+
+
+def _median(runs: list[dict], key: str) -> float | None:
+    values = [r[key] for r in runs if r[key] is not None]
+    return statistics.median(values) if values else None
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--trials", type=int, default=400)
+    parser.add_argument("--trials", type=int, default=600)
     parser.add_argument("--processes", default="1,2,4", help="process counts, comma-separated (default 1,2,4)")
-    parser.add_argument("--url", help="a PostgreSQL database URL (default: start a throw-away server)")
+    parser.add_argument("--repeats", type=int, default=3)
     args = parser.parse_args()
     counts = [int(c) for c in args.processes.split(",")]
     base = cf.load_task(ROOT / "examples" / "lighting.toml").with_overrides(sampler="random")
-    server = None
-    url = args.url
-    if url is None:
-        sys.path.append(str(ROOT / "tests"))
-        import pgtest
+    sys.path.append(str(ROOT / "tests"))
+    import pgtest
 
-        server = pgtest.start(log_statements=True)
-    rows = []  # (storage, processes, seconds, trials held, round trips a trial or None)
+    server = pgtest.start(log_statements=True)
+    plan = [(s, p) for p in counts for s in ("journal", "postgresql")] + [("postgresql-optuna", 1)]
+    runs: dict[tuple[str, int], list[dict]] = {key: [] for key in plan}
     try:
         with tempfile.TemporaryDirectory() as tmp:
-            plan = [("journal", p) for p in counts] + [("postgresql", p) for p in counts] + [("postgresql-optuna", 1)]
-            for storage, processes in plan:
-                # A study (and database) of its own per row.
-                task = cf.Task.from_dict({**base.document, "name": f"bench-{uuid.uuid4().hex[:8]}"},
-                                         source=base.path).with_overrides(sampler="random")
-                where = None if storage == "journal" else (url or server.fresh_database())
-                before = server.statements(where.rsplit("/", 1)[1]) if server and where else 0
-                folder = Path(tmp) / task.name
-                if storage == "postgresql-optuna":
-                    out = multiprocessing.get_context("spawn").Queue()
-                    proc = multiprocessing.get_context("spawn").Process(
-                        target=_baseline, args=(task, args.trials, where, str(folder), out))
-                    proc.start()
-                    seconds, held = out.get()
-                    proc.join()
-                else:
-                    seconds, held = one(task, args.trials, processes, where, folder)
-                trips = (server.statements(where.rsplit("/", 1)[1]) - before) / held if server and where else None
-                rows.append((storage, processes, seconds, held, trips))
-                print(f"{storage:17s} {processes} processes: {held} trials in {seconds:.1f} s"
-                      + (f", {trips:.1f} round trips a trial" if trips is not None else ""), flush=True)
+            for repeat in range(args.repeats):
+                for storage, processes in plan:
+                    if storage == "postgresql-optuna" and repeat:  # slow, and far from the others: once
+                        continue
+                    r = _row(storage, processes, args.trials, base, server, Path(tmp))
+                    runs[storage, processes].append(r)
+                    print(f"{storage:17s} {processes} processes: {r['held']} trials in {r['seconds']:.1f} s", flush=True)
     finally:
-        if server is not None:
-            server.stop()
-    print(f"\n{args.trials} trials a row, lighting task, random sampler, {multiprocessing.cpu_count()} cores")
-    print(f"{'storage':17s} {'processes':>9s} {'trials/s':>9s} {'vs 1 process':>13s} {'vs journal':>11s} "
-          f"{'round trips/trial':>18s}")
-    for storage, processes, seconds, held, trips in rows:
-        same_1 = next(r for r in rows if r[0] == storage and r[1] == 1)
-        journal = next(r for r in rows if r[0] == "journal" and r[1] == processes)
-        print(f"{storage:17s} {processes:9d} {held / seconds:9.2f} {(held / seconds) / (same_1[3] / same_1[2]):12.2f}x "
-              f"{(held / seconds) / (journal[3] / journal[2]):10.2f}x {'-' if trips is None else f'{trips:.2f}':>18s}")
+        server.stop()
+    table = {key: {k: _median(v, k) for k in ("seconds", "held", "steady", "client", "server", "trips")}
+             for key, v in runs.items()}
+    for row in table.values():
+        row["wall"] = row["held"] / row["seconds"]
+    print(f"\n{args.trials} trials a run, lighting task, random sampler, {multiprocessing.cpu_count()} cores, "
+          f"median of {args.repeats} runs (postgresql-optuna: 1)")
+    print(f"{'storage':17s} {'processes':>9s} {'steady/s':>9s} {'vs 1 process':>13s} {'vs journal':>11s} {'wall/s':>7s} "
+          f"{'vs journal':>11s} {'client ms':>10s} {'server ms':>10s} {'trips':>6s}")
+
+    def ratio(a: float | None, b: float | None) -> str:
+        return f"{a / b:.2f}x" if a is not None and b else "-"
+
+    for (storage, processes), row in table.items():
+        ones = table[storage, 1]
+        journal = table["journal", processes]
+        baseline = table["postgresql-optuna", 1]
+        steady = "-" if row["steady"] is None else f"{row['steady']:.1f}"
+        trips = "-" if row["trips"] is None else f"{row['trips']:.2f}"
+        print(f"{storage:17s} {processes:9d} {steady:>9s} {ratio(row['steady'], ones['steady']):>13s} "
+              f"{ratio(row['steady'], journal['steady']):>11s} {row['wall']:7.1f} {ratio(row['wall'], journal['wall']):>11s} "
+              f"{1000 * row['client']:10.1f} {1000 * row['server']:10.2f} "
+              f"{trips:>6s}")
+    pg, base_pg = table["postgresql", 1], table["postgresql-optuna", 1]
+    print(f"\npostgresql against Optuna's RDBStorage, 1 process: {ratio(pg['wall'], base_pg['wall'])} trials/s (wall), "
+          f"{ratio(base_pg['trips'], pg['trips'])} fewer round trips, {ratio(base_pg['server'], pg['server'])} less "
+          "server CPU a trial")
+    print(f"postgresql against the journal, 1 process: {ratio(pg['steady'], table['journal', 1]['steady'])} (steady), "
+          f"{ratio(pg['wall'], table['journal', 1]['wall'])} (wall)")
 
 
 if __name__ == "__main__":

@@ -85,6 +85,24 @@ class Server:
             return sum(line.startswith(prefix) and line[len(prefix):].startswith(("statement: ", "execute "))
                        for line in f)
 
+    def cpu_seconds(self) -> float:
+        """CPU time the server has used so far [s]: its main process, its live backends and the
+        backends that ended (the kernel adds an ended child's time to its parent's), from /proc."""
+        main = int((self.data / "postmaster.pid").read_text().split()[0])
+        tick = os.sysconf("SC_CLK_TCK")
+        total = 0
+        for stat in glob.glob("/proc/[0-9]*/stat"):
+            try:
+                fields = Path(stat).read_text().rsplit(")", 1)[1].split()
+            except OSError:  # ended meanwhile: counted in its parent's children's time
+                continue
+            pid, ppid = int(Path(stat).parent.name), int(fields[1])
+            if pid == main:
+                total += sum(int(f) for f in fields[11:15])  # utime stime cutime cstime
+            elif ppid == main:
+                total += int(fields[11]) + int(fields[12])
+        return total / tick
+
     def stop(self) -> None:
         self.halt()
         shutil.rmtree(self.data.parent, ignore_errors=True)

@@ -11,8 +11,8 @@ imports the trials the storage has that this process did not write, before a tri
 1 / ``IMPORT_SHARE`` of the study's trials have run here since the last import (every trial while
 the study has fewer than 200). Reading the storage is O(n): done every trial it grew from 0.16 ms (trials 100-200)
 to 0.95 ms (900-1000) on lighting, a third of the growth of the time outside evaluation. On
-PostgreSQL the write tells how many finished trials the study holds besides this process's: the
-storage is read only when that is more than the mirror has (and then only the new trials).
+PostgreSQL the write tells how many trials the study holds besides the one written: the storage
+is read only when that is more than the mirror has (and then only the trials it lacks).
 """
 
 from __future__ import annotations
@@ -41,7 +41,9 @@ class MirroredLoop:
                                           storage=optuna.storages.InMemoryStorage())
         self._known: set[int] = set()  # trial ids of the real storage already in the mirror
         self._since_import = 0  # trials run here since the storage was last read
-        self._unseen: int | None = None  # finished trials the storage has beyond _known (None: unknown)
+        # Trials the storage had beyond _known at the last write (None: unknown). They may be
+        # RUNNING (Optuna's own loop in another process): a read then finds nothing, and costs one request.
+        self._unseen: int | None = None
         self.sampler_seconds = self.storage_seconds = 0.0
 
     def _import(self) -> None:

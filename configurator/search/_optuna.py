@@ -79,8 +79,9 @@ def trial_id(trial: optuna.Trial | FrozenTrial) -> int:
 
 def renumbered(trial: FrozenTrial, number: int, storage_id: int) -> FrozenTrial:
     """A copy of ``trial`` with the number and id a storage gave it (as ``create_new_trial``
-    returns a template it wrote)."""
-    stored = copy.deepcopy(trial)
+    returns a template it wrote). Shallow: its parameters and attributes are the finished
+    trial's, which nothing changes any more (a deep copy cost 1 ms a trial of lighting)."""
+    stored = copy.copy(trial)
     stored.number, stored._trial_id = number, storage_id
     return stored
 
@@ -232,10 +233,10 @@ def pg_write_trial_sql(study: int, trial: FrozenTrial) -> str:
     """One request that writes a finished ``trial`` into study ``study`` as
     ``RDBStorage.create_new_trial(study, template_trial=trial)`` does, in one transaction.
 
-    Its last result is one row (trial id, number, finished trials of the study other than this
-    one). The number is the count of the study's trials, counted under the lock on the study's
-    row that Optuna's own writers take, so it is unique among them. Parameters go in their
-    order (Optuna reads them back by id).
+    Its last result is one row (trial id, number). The number is the count of the study's other
+    trials, counted under the lock on the study's row that Optuna's own writers take, so it is
+    unique among them (and tells the writer how many trials the study holds besides its own).
+    Parameters go in their order (Optuna reads them back by id).
     """
     from psycopg import sql
 
@@ -271,9 +272,7 @@ systems AS (INSERT INTO trial_system_attributes (trial_id, key, value_json)
 steps AS (INSERT INTO trial_intermediate_values (trial_id, step, intermediate_value, intermediate_value_type)
           SELECT new.trial_id, (e.x->>0)::int, (e.x->>1)::float8, (e.x->>2)::trialintermediatevaluetype
           FROM new, doc, jsonb_array_elements(d->'steps') AS e(x))
-SELECT trial_id, number,
-       (SELECT count(*) FROM trials WHERE study_id = {sid} AND state IN ('COMPLETE', 'FAIL', 'PRUNED'))
-FROM new""").format(sid=sql.Literal(int(study)), doc=sql.Literal(json.dumps(doc)),
+SELECT trial_id, number FROM new""").format(sid=sql.Literal(int(study)), doc=sql.Literal(json.dumps(doc)),
                     state=sql.Literal(trial.state.name))
 
 
@@ -304,7 +303,8 @@ def pg_read_trials(conn: Any, study: int | None = None, exclude: Iterable[int] =
         rows = conn.execute(_PG_READ + "t.trial_id = %s", (int(trial),)).fetchall()
     else:
         rows = conn.execute(_PG_READ + "t.study_id = %s AND t.state IN ('COMPLETE', 'FAIL', 'PRUNED') "
-                            "AND NOT (t.trial_id = ANY(%s)) ORDER BY t.trial_id",
+                            "AND NOT EXISTS (SELECT FROM unnest(%s::int[]) AS k(id) WHERE k.id = t.trial_id) "  # a hash anti-join
+                            "ORDER BY t.trial_id",
                             (int(study), sorted(exclude))).fetchall()  # type: ignore[arg-type]
     trials = []
     for tid, number, state, start, complete, params, values, user, system, steps in rows:

@@ -307,12 +307,12 @@ class PostgresStorage(optuna.storages.RDBStorage):
 
     def write_finished(self, study: int, trial: optuna.trial.FrozenTrial) -> tuple[optuna.trial.FrozenTrial, int]:
         """Write the finished ``trial`` (as ``create_new_trial(study, template_trial=trial)``);
-        returns it as stored and how many finished trials the study held besides it."""
+        returns it as stored and how many trials the study held besides it (its number)."""
         cur = self._connection().execute(pg_write_trial_sql(study, trial))
         while cur.nextset():  # the last statement's row
             pass
-        tid, number, others = cur.fetchone()
-        return renumbered(trial, number, tid), int(others)
+        tid, number = cur.fetchone()
+        return renumbered(trial, number, tid), number
 
     def finished_trials(self, study: int, known: set[int]) -> list[optuna.trial.FrozenTrial]:
         """The study's finished trials whose ids are not in ``known``, in id order."""
@@ -327,7 +327,7 @@ class PostgresStorage(optuna.storages.RDBStorage):
 
 def write_finished(study: optuna.Study, trial: optuna.trial.FrozenTrial) -> tuple[optuna.trial.FrozenTrial, int | None]:
     """Write a finished trial into ``study``'s storage in one write: returns it as stored and, on
-    PostgreSQL, how many finished trials the study held besides it (None elsewhere)."""
+    PostgreSQL, how many trials the study held besides it (None elsewhere)."""
     storage, sid = backend_of(study), study_id(study)
     if isinstance(storage, PostgresStorage):
         return storage.write_finished(sid, trial)

@@ -356,10 +356,11 @@ def test_one_request_writes_a_trial_as_create_new_trial_does(pg_url: str) -> Non
             cur = conn.execute(pg_write_trial_sql(study_id(study), frozen))
             while cur.nextset():
                 pass
-            tid, number, others = cur.fetchone()
-            assert number == 2 + k and others == 2 + k  # numbered after every trial; the finished others
+            tid, number = cur.fetchone()
+            assert number == 2 + k  # numbered after every trial
             stored = storage.get_trial(tid)  # Optuna's reader: the schema was written as it expects
             _same(stored, renumbered(frozen, number, tid))
+            assert frozen.number == k and trial_id(frozen) == k  # the mirror's own trial is left as it was
             assert stored.constraints == {"overlap": 0.25 - k} and trial_id(stored) == tid
         assert study.get_trials(deepcopy=False)[-1].number == 4  # Optuna's trial cache sees them
         assert backend_of(study) is storage and storage_of(study) is not storage  # the cache around it
