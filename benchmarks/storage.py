@@ -15,9 +15,14 @@ statement with ``log_statement=all``). Columns:
   one; the run's opening, checks and final read are in it).
 
 ``postgresql-optuna`` is Optuna's own RDBStorage (the project's PostgreSQL path before issue 25)
-with 1 process, the baseline of ``postgresql``. Run from the repository root:
+with 1 process, the baseline of ``postgresql``.
 
-    .venv/bin/python benchmarks/storage.py [--trials 600] [--processes 1,2,4] [--repeats 3]
+Then the cost of one trial's write and of one read of the trials a process lacks as the study
+grows (``--sizes``: studies filled with that many trials beforehand, a lighting trial written
+``--writes`` times; the empty study is the baseline): what a server does per trial at 100 hosts
+depends on it (docs/scaling.md). Run from the repository root:
+
+    .venv/bin/python benchmarks/storage.py [--trials 600] [--processes 1,2,4] [--repeats 3] [--sizes 0,10000,100000]
 """
 
 from __future__ import annotations
@@ -59,7 +64,14 @@ def one(task: cf.Task, trials: int, processes: int, url: str | None, folder: Pat
     started = time.perf_counter()
     run = cf.solve(named, out=folder, storage=url, workers=processes, write=False)
     seconds = time.perf_counter() - started
-    return seconds, len(run.trials()), steady_rate(run.study.get_trials(deepcopy=False))
+    global SAMPLE
+    trials = run.study.get_trials(deepcopy=False)
+    SAMPLE = next((t for t in reversed(trials) if t.state.name == "COMPLETE"), SAMPLE)
+    return seconds, len(run.trials()), steady_rate(trials)
+
+
+#: A finished lighting trial of the last run, for the study-size rows.
+SAMPLE = None
 
 
 def steady_rate(trials: list) -> float | None:
@@ -100,6 +112,40 @@ def _row(storage: str, processes: int, trials: int, base: cf.Task, server, tmp: 
             "trips": (server.statements(database) - statements) / held if url else None}
 
 
+def _sizes(server, sizes: list[int], writes: int) -> list[tuple[int, float, float, float, float]]:
+    """Per study size: client wall ms and server CPU ms of one trial's write, and of one read of
+    the trials a process lacks (it knows every trial but the last ``writes``)."""
+    import optuna
+    import psycopg
+
+    from configurator.search._optuna import study_id, trial_id
+    from configurator.search._storage import open_storage
+
+    rows = []
+    for size in sizes:
+        url = server.fresh_database()
+        storage = open_storage(Path("."), url)
+        study = optuna.create_study(storage=storage, directions=["minimize", "minimize"])
+        sid = study_id(study)
+        with psycopg.connect(url, autocommit=True) as conn:  # the study's earlier trials: rows only
+            conn.execute("INSERT INTO trials (number, study_id, state, datetime_start, datetime_complete) "
+                         "SELECT g, %s, 'COMPLETE', now(), now() FROM generate_series(0, %s - 1) AS g", (sid, size))
+            conn.execute("ANALYZE")
+            known = {r[0] for r in conn.execute("SELECT trial_id FROM trials WHERE study_id = %s", (sid,))}
+        cpu, started = server.cpu_seconds(), time.perf_counter()
+        for _ in range(writes):
+            storage.write_finished(sid, SAMPLE)
+        write_wall, write_cpu = time.perf_counter() - started, server.cpu_seconds() - cpu
+        cpu, started = server.cpu_seconds(), time.perf_counter()
+        new = storage.finished_trials(sid, known)
+        read_wall, read_cpu = time.perf_counter() - started, server.cpu_seconds() - cpu
+        assert len(new) == writes and all(trial_id(t) not in known for t in new)
+        rows.append((size, 1000 * write_wall / writes, 1000 * write_cpu / writes, 1000 * read_wall, 1000 * read_cpu))
+        print(f"study of {size} trials: a write {rows[-1][1]:.2f} ms", flush=True)
+        storage.engine.dispose()
+    return rows
+
+
 def _median(runs: list[dict], key: str) -> float | None:
     values = [r[key] for r in runs if r[key] is not None]
     return statistics.median(values) if values else None
@@ -110,6 +156,8 @@ def main() -> None:
     parser.add_argument("--trials", type=int, default=600)
     parser.add_argument("--processes", default="1,2,4", help="process counts, comma-separated (default 1,2,4)")
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--sizes", default="0,10000,100000", help="study sizes for the write and read costs")
+    parser.add_argument("--writes", type=int, default=200)
     args = parser.parse_args()
     counts = [int(c) for c in args.processes.split(",")]
     base = cf.load_task(ROOT / "examples" / "lighting.toml").with_overrides(sampler="random")
@@ -128,6 +176,7 @@ def main() -> None:
                     r = _row(storage, processes, args.trials, base, server, Path(tmp))
                     runs[storage, processes].append(r)
                     print(f"{storage:17s} {processes} processes: {r['held']} trials in {r['seconds']:.1f} s", flush=True)
+        sizes = _sizes(server, [int(n) for n in args.sizes.split(",")], args.writes) if args.sizes else []
     finally:
         server.stop()
     table = {key: {k: _median(v, k) for k in ("seconds", "held", "steady", "client", "server", "trips")}
@@ -158,6 +207,15 @@ def main() -> None:
           "server CPU a trial")
     print(f"postgresql against the journal, 1 process: {ratio(pg['steady'], table['journal', 1]['steady'])} (steady), "
           f"{ratio(pg['wall'], table['journal', 1]['wall'])} (wall)")
+    if sizes:
+        print(f"\nOne lighting trial's write ({args.writes} in a row) and one read of the {args.writes} trials a "
+              "process lacks, by study size (client wall, server CPU)")
+        print(f"{'study trials':>12s} {'write ms':>9s} {'server ms':>10s} {'vs empty':>9s} {'read ms':>8s} "
+              f"{'server ms':>10s} {'vs empty':>9s}")
+        empty = sizes[0]
+        for size, wall, cpu, read, read_cpu in sizes:
+            print(f"{size:12d} {wall:9.2f} {cpu:10.2f} {ratio(cpu, empty[2]):>9s} {read:8.1f} {read_cpu:10.1f} "
+                  f"{ratio(read_cpu, empty[4]):>9s}")
 
 
 if __name__ == "__main__":

@@ -11,8 +11,10 @@ imports the trials the storage has that this process did not write, before a tri
 1 / ``IMPORT_SHARE`` of the study's trials have run here since the last import (every trial while
 the study has fewer than 200). Reading the storage is O(n): done every trial it grew from 0.16 ms (trials 100-200)
 to 0.95 ms (900-1000) on lighting, a third of the growth of the time outside evaluation. On
-PostgreSQL the write tells how many trials the study holds besides the one written: the storage
-is read only when that is more than the mirror has (and then only the trials it lacks).
+PostgreSQL the write brings back, in the same request, the trials other processes wrote since
+this process's last trial, and tells how many trials the study holds besides the one written:
+the storage is read only when that is more than the mirror has (a RUNNING trial of Optuna's own
+loop finished or failed since; then only the trials it lacks).
 """
 
 from __future__ import annotations
@@ -40,6 +42,7 @@ class MirroredLoop:
         self.mirror = optuna.create_study(directions=study.directions, sampler=study.sampler,
                                           storage=optuna.storages.InMemoryStorage())
         self._known: set[int] = set()  # trial ids of the real storage already in the mirror
+        self._newest: int | None = None  # the largest of them
         self._since_import = 0  # trials run here since the storage was last read
         # Trials the storage had beyond _known at the last write (None: unknown). They may be
         # RUNNING (Optuna's own loop in another process): a read then finds nothing, and costs one request.
@@ -54,10 +57,18 @@ class MirroredLoop:
             self._since_import += 1
             return
         self._since_import = 1
-        new = finished_trials(self.study, self._known)
+        self._add(finished_trials(self.study, self._known))
         self._unseen = None
+
+    def _note(self, stored_id: int) -> None:
+        self._known.add(stored_id)
+        self._newest = stored_id if self._newest is None else max(self._newest, stored_id)
+
+    def _add(self, trials: list[FrozenTrial]) -> None:
+        """Other processes' finished trials into the mirror (those it lacks)."""
+        new = [t for t in trials if trial_id(t) not in self._known]
         for t in new:
-            self._known.add(trial_id(t))
+            self._note(trial_id(t))
         if new:
             self.mirror.add_trials(new)
 
@@ -87,9 +98,10 @@ class MirroredLoop:
                     raise
                 started = time.perf_counter()
                 frozen = self.mirror.tell(trial, values, state=state, skip_if_finished=False)
-                persisted, others = write_finished(self.study, frozen)
-                self._unseen = None if others is None else others - len(self._known)
-                self._known.add(trial_id(persisted))
+                persisted, others, news = write_finished(self.study, frozen, self._newest)
+                self._note(trial_id(persisted))
+                self._add(news)
+                self._unseen = None if others is None else others - (len(self._known) - 1)
                 self.storage_seconds += time.perf_counter() - started
                 for callback in callbacks:
                     callback(self.study, persisted)

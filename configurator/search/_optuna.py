@@ -229,7 +229,7 @@ def _stored(value: float, nan: bool = False) -> list[Any]:
     return [repr(float(value)), "FINITE"]
 
 
-def pg_write_trial_sql(study: int, trial: FrozenTrial) -> str:
+def pg_write_trial_sql(study: int, trial: FrozenTrial, after: int | None = None) -> str:
     """One request that writes a finished ``trial`` into study ``study`` as
     ``RDBStorage.create_new_trial(study, template_trial=trial)`` does, in one transaction.
 
@@ -237,6 +237,11 @@ def pg_write_trial_sql(study: int, trial: FrozenTrial) -> str:
     trials, counted under the lock on the study's row that Optuna's own writers take, so it is
     unique among them (and tells the writer how many trials the study holds besides its own).
     Parameters go in their order (Optuna reads them back by id).
+
+    ``after``: a last result with the study's finished trials of id above ``after`` (this one
+    among them), as :func:`pg_trials` reads them. Every writer of a trial row holds the study's
+    row lock until it commits, so ids grow in commit order: that result holds every trial
+    written since the one of id ``after``, none missed by a commit still under way.
     """
     from psycopg import sql
 
@@ -272,8 +277,10 @@ systems AS (INSERT INTO trial_system_attributes (trial_id, key, value_json)
 steps AS (INSERT INTO trial_intermediate_values (trial_id, step, intermediate_value, intermediate_value_type)
           SELECT new.trial_id, (e.x->>0)::int, (e.x->>1)::float8, (e.x->>2)::trialintermediatevaluetype
           FROM new, doc, jsonb_array_elements(d->'steps') AS e(x))
-SELECT trial_id, number FROM new""").format(sid=sql.Literal(int(study)), doc=sql.Literal(json.dumps(doc)),
-                    state=sql.Literal(trial.state.name))
+SELECT trial_id, number FROM new""" + ("" if after is None else f""";
+{_PG_READ} t.study_id = {{sid}} AND t.state IN ('COMPLETE', 'FAIL', 'PRUNED') AND t.trial_id > {{after}}
+ORDER BY t.trial_id""")).format(sid=sql.Literal(int(study)), doc=sql.Literal(json.dumps(doc)),
+                                 state=sql.Literal(trial.state.name), after=sql.Literal(int(after or 0)))
 
 
 _PG_READ = """SELECT t.trial_id, t.number, t.state::text, t.datetime_start, t.datetime_complete,
@@ -306,6 +313,11 @@ def pg_read_trials(conn: Any, study: int | None = None, exclude: Iterable[int] =
                             "AND NOT EXISTS (SELECT FROM unnest(%s::int[]) AS k(id) WHERE k.id = t.trial_id) "  # a hash anti-join
                             "ORDER BY t.trial_id",
                             (int(study), sorted(exclude))).fetchall()  # type: ignore[arg-type]
+    return pg_trials(rows)
+
+
+def pg_trials(rows: Iterable[tuple]) -> list[FrozenTrial]:
+    """The trials of rows of :func:`pg_read_trials`' query, as Optuna's RDBStorage builds them."""
     trials = []
     for tid, number, state, start, complete, params, values, user, system, steps in rows:
         dists = {name: optuna.distributions.json_to_distribution(d) for name, _, d in params}

@@ -30,7 +30,7 @@ import optuna
 from .._errors import ConfiguratorError, RunFailed
 from .._files import JOURNAL_NAME, RUN_INFO_NAME
 from .._lock import lock, shared_lock, unlock
-from ._optuna import (JournalFileLock, fail_trial, pg_read_trials, pg_write_trial_sql, renumbered,
+from ._optuna import (JournalFileLock, fail_trial, pg_read_trials, pg_trials, pg_write_trial_sql, renumbered,
                       set_trial_system_attr, backend_of, storage_of, study_id, trial_id)
 
 #: RDB heartbeats [s]: a trial on another host whose process stops beating for GRACE_S is failed.
@@ -305,14 +305,20 @@ class PostgresStorage(optuna.storages.RDBStorage):
         state.pop("_conn", None)
         return state
 
-    def write_finished(self, study: int, trial: optuna.trial.FrozenTrial) -> tuple[optuna.trial.FrozenTrial, int]:
+    def write_finished(self, study: int, trial: optuna.trial.FrozenTrial, after: int | None = None
+                       ) -> tuple[optuna.trial.FrozenTrial, int, list[optuna.trial.FrozenTrial]]:
         """Write the finished ``trial`` (as ``create_new_trial(study, template_trial=trial)``);
-        returns it as stored and how many trials the study held besides it (its number)."""
-        cur = self._connection().execute(pg_write_trial_sql(study, trial))
-        while cur.nextset():  # the last statement's row
-            pass
-        tid, number = cur.fetchone()
-        return renumbered(trial, number, tid), number
+        returns it as stored, how many trials the study held besides it (its number) and, with
+        ``after`` (a trial id), the other finished trials of id above it, in the same request."""
+        cur = self._connection().execute(pg_write_trial_sql(study, trial, after))
+        results = []
+        while True:
+            results.append(cur.fetchall())
+            if not cur.nextset():
+                break
+        ((tid, number),) = results[1]
+        others = [t for t in pg_trials(results[2]) if trial_id(t) != tid] if after is not None else []
+        return renumbered(trial, number, tid), number, others
 
     def finished_trials(self, study: int, known: set[int]) -> list[optuna.trial.FrozenTrial]:
         """The study's finished trials whose ids are not in ``known``, in id order."""
@@ -325,14 +331,16 @@ class PostgresStorage(optuna.storages.RDBStorage):
         return found[0]
 
 
-def write_finished(study: optuna.Study, trial: optuna.trial.FrozenTrial) -> tuple[optuna.trial.FrozenTrial, int | None]:
+def write_finished(study: optuna.Study, trial: optuna.trial.FrozenTrial, after: int | None = None
+                   ) -> tuple[optuna.trial.FrozenTrial, int | None, list[optuna.trial.FrozenTrial]]:
     """Write a finished trial into ``study``'s storage in one write: returns it as stored and, on
-    PostgreSQL, how many trials the study held besides it (None elsewhere)."""
+    PostgreSQL, how many trials the study held besides it and (given ``after``, a trial id) the
+    other finished trials of id above ``after`` (None and [] elsewhere)."""
     storage, sid = backend_of(study), study_id(study)
     if isinstance(storage, PostgresStorage):
-        return storage.write_finished(sid, trial)
+        return storage.write_finished(sid, trial, after)
     storage = storage_of(study)
-    return storage.get_trial(storage.create_new_trial(sid, template_trial=trial)), None
+    return storage.get_trial(storage.create_new_trial(sid, template_trial=trial)), None, []
 
 
 def finished_trials(study: optuna.Study, known: set[int]) -> list[optuna.trial.FrozenTrial]:

@@ -5,8 +5,9 @@
   two processes ever share a seed, whatever host they run on.
 - Only :class:`CandidateFailed` fails a trial and goes on; any other exception stops the run.
 - Worker processes die with the main process (``PR_SET_PDEATHSIG`` and a parent watch), stop
-  after their current trial when the run is asked to stop, and report every finished trial to
-  the main process (for the progress bar) and their failure (for the exit status).
+  after their current trial when the run is asked to stop, and hand every finished trial to
+  the main process (for the progress bar; the trial itself, not its id: no read of the storage)
+  and their failure (for the exit status).
 """
 
 from __future__ import annotations
@@ -30,7 +31,7 @@ import optuna
 from .._errors import ConfiguratorError, RunFailed
 from ..task._task import Task
 from ._fingerprint import ATTR_FINGERPRINT, FingerprintMismatch, changes, check_fingerprint, run_fingerprint
-from ._optuna import study_id, trial_id
+from ._optuna import study_id
 from ._reference import check_evaluation
 from ._storage import (describe_url, fail_stale_trials, folder_study, lost_connection, mark_owner, open_storage,
                        study_lock, study_names)
@@ -187,7 +188,7 @@ def _worker(task: Task, run_dir: Path, settings: SearchSettings, seed: int, tria
     optuna.logging.set_verbosity(optuna.logging.ERROR)
 
     def report(study: optuna.Study, trial: optuna.trial.FrozenTrial) -> None:
-        events.put(("trial", trial_id(trial)))
+        events.put(("trial", trial))  # the trial itself: the main process need not read it back
         if stop.is_set() or os.getppid() != parent:
             study.stop()
 
@@ -259,9 +260,8 @@ def _run_search(task: Task, run_dir: Path, settings: SearchSettings, callbacks: 
             except queue.Empty:
                 return
             if kind == "trial":
-                trial = storage.get_trial(rest[0])
                 for cb in callbacks:
-                    cb(study, trial)
+                    cb(study, rest[0])
             else:
                 errors.append((rest[0], rest[1]))
                 stop_all.set()

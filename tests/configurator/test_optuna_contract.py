@@ -24,7 +24,7 @@ from optuna.trial import FrozenTrial, TrialState
 from configurator.search import _optuna as adapter
 from configurator.search._optuna import (JournalFileLock, SearchSpaceGroups, TPEBase, backend_of,
                                          cached_finished_trials, fail_trial, optimize_loop, pg_read_trials,
-                                         pg_write_trial_sql, renumbered, set_trial_system_attr, storage_of,
+                                         pg_trials, pg_write_trial_sql, renumbered, set_trial_system_attr, storage_of,
                                          study_id, trial_id)
 from configurator.search._sampler import RefitTPE
 
@@ -379,3 +379,13 @@ def test_one_request_writes_a_trial_as_create_new_trial_does(pg_url: str) -> Non
         # Running trials are not finished trials.
         study.ask()
         assert len(pg_read_trials(conn, study=study_id(study))) == 5
+        # A write can bring back the finished trials above an id: here trial 4, and itself.
+        cur = conn.execute(pg_write_trial_sql(study_id(study), templates[0], after=trial_id(optunas[3])))
+        results = [cur.fetchall()]
+        while cur.nextset():
+            results.append(cur.fetchall())
+        ((tid, number),) = results[1]
+        assert number == 6  # after the running trial 5
+        above = pg_trials(results[2])
+        assert [trial_id(t) for t in above] == [trial_id(optunas[4]), tid]
+        _same(above[0], optunas[4])
