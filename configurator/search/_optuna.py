@@ -233,9 +233,11 @@ def pg_write_trial_sql(study: int, trial: FrozenTrial, after: int | None = None)
     """One request that writes a finished ``trial`` into study ``study`` as
     ``RDBStorage.create_new_trial(study, template_trial=trial)`` does, in one transaction.
 
-    Its last result is one row (trial id, number). The number is the count of the study's other
-    trials, counted under the lock on the study's row that Optuna's own writers take, so it is
-    unique among them (and tells the writer how many trials the study holds besides its own).
+    Its second result is one row (trial id, number). The number is the study's newest trial's
+    plus one, taken under the lock on the study's row that Optuna's own writers take: unique,
+    and the count of the study's other trials that Optuna gives (its writers count under the
+    same lock, so numbers are 0, 1, 2, ... in id order), without counting them (a count costs
+    in proportion to the study: 1 ms a write at 20000 trials here).
     Parameters go in their order (Optuna reads them back by id).
 
     ``after``: a last result with the study's finished trials of id above ``after`` (this one
@@ -261,7 +263,8 @@ def pg_write_trial_sql(study: int, trial: FrozenTrial, after: int | None = None)
     return sql.SQL("""SELECT study_id FROM studies WHERE study_id = {sid} FOR UPDATE;
 WITH doc AS (SELECT {doc}::jsonb AS d),
 new AS (INSERT INTO trials (number, study_id, state, datetime_start, datetime_complete)
-        SELECT (SELECT count(*) FROM trials WHERE study_id = {sid}), {sid}, {state}::trialstate,
+        SELECT coalesce((SELECT number + 1 FROM trials WHERE study_id = {sid} ORDER BY trial_id DESC LIMIT 1), 0),
+               {sid}, {state}::trialstate,
                (d->>'start')::timestamp, (d->>'complete')::timestamp FROM doc
         RETURNING trial_id, number),
 params AS (INSERT INTO trial_params (trial_id, param_name, param_value, distribution_json)
@@ -303,17 +306,22 @@ def _loaded(value: float | None, kind: str) -> float:
 
 def pg_read_trials(conn: Any, study: int | None = None, exclude: Iterable[int] = (),
                    trial: int | None = None) -> list[FrozenTrial]:
-    """In one request on the psycopg connection ``conn``: trial ``trial``, or the finished trials
-    of study ``study`` whose ids are not in ``exclude``, in id order, as Optuna's RDBStorage
+    """On the psycopg connection ``conn``: trial ``trial`` (one request), or the finished trials
+    of study ``study`` whose ids are not in ``exclude``, in id order (one request; two with
+    ``exclude``: the finished ids, then the trials missing from it), as Optuna's RDBStorage
     builds them (``_build_frozen_trial_from_trial_model``)."""
     if trial is not None:
-        rows = conn.execute(_PG_READ + "t.trial_id = %s", (int(trial),)).fetchall()
-    else:
-        rows = conn.execute(_PG_READ + "t.study_id = %s AND t.state IN ('COMPLETE', 'FAIL', 'PRUNED') "
-                            "AND NOT EXISTS (SELECT FROM unnest(%s::int[]) AS k(id) WHERE k.id = t.trial_id) "  # a hash anti-join
-                            "ORDER BY t.trial_id",
-                            (int(study), sorted(exclude))).fetchall()  # type: ignore[arg-type]
-    return pg_trials(rows)
+        return pg_trials(conn.execute(_PG_READ + "t.trial_id = %s", (int(trial),)).fetchall())
+    finished = "t.study_id = %s AND t.state IN ('COMPLETE', 'FAIL', 'PRUNED')"
+    known = set(exclude)
+    if not known:
+        return pg_trials(conn.execute(_PG_READ + finished + " ORDER BY t.trial_id", (int(study),)).fetchall())
+    # Sending the known ids to the server cost 0.4 s of its CPU at 20000 of them; the ids alone back are cheap.
+    ids = [tid for (tid,) in conn.execute(f"SELECT t.trial_id FROM trials t WHERE {finished}", (int(study),))]
+    missing = sorted(tid for tid in ids if tid not in known)
+    if not missing:
+        return []
+    return pg_trials(conn.execute(_PG_READ + "t.trial_id = ANY(%s) ORDER BY t.trial_id", (missing,)).fetchall())
 
 
 def pg_trials(rows: Iterable[tuple]) -> list[FrozenTrial]:
