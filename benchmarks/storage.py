@@ -113,8 +113,9 @@ def _row(storage: str, processes: int, trials: int, base: cf.Task, server, tmp: 
 
 
 def _sizes(server, sizes: list[int], writes: int) -> list[tuple[int, float, float, float, float]]:
-    """Per study size: client wall ms and server CPU ms of one trial's write, and of one read of
-    the trials a process lacks (it knows every trial but the last ``writes``)."""
+    """Per study size: client wall ms and server CPU ms of one trial's write, and client CPU ms
+    (with adding them to a mirror) and server CPU ms of one read of the trials a process lacks
+    (it knows every trial but the last ``writes``)."""
     import optuna
     import psycopg
 
@@ -136,11 +137,13 @@ def _sizes(server, sizes: list[int], writes: int) -> list[tuple[int, float, floa
         for _ in range(writes):
             storage.write_finished(sid, SAMPLE)
         write_wall, write_cpu = time.perf_counter() - started, server.cpu_seconds() - cpu
-        cpu, started = server.cpu_seconds(), time.perf_counter()
+        cpu, started = server.cpu_seconds(), time.process_time()
         new = storage.finished_trials(sid, known)
-        read_wall, read_cpu = time.perf_counter() - started, server.cpu_seconds() - cpu
+        mirror = optuna.create_study(directions=["minimize", "minimize"])
+        mirror.add_trials(new)  # what a process does with them (search/_loop.py)
+        read_client, read_cpu = time.process_time() - started, server.cpu_seconds() - cpu
         assert len(new) == writes and all(trial_id(t) not in known for t in new)
-        rows.append((size, 1000 * write_wall / writes, 1000 * write_cpu / writes, 1000 * read_wall, 1000 * read_cpu))
+        rows.append((size, 1000 * write_wall / writes, 1000 * write_cpu / writes, 1000 * read_client, 1000 * read_cpu))
         print(f"study of {size} trials: a write {rows[-1][1]:.2f} ms", flush=True)
         storage.engine.dispose()
     return rows
@@ -208,8 +211,8 @@ def main() -> None:
     print(f"postgresql against the journal, 1 process: {ratio(pg['steady'], table['journal', 1]['steady'])} (steady), "
           f"{ratio(pg['wall'], table['journal', 1]['wall'])} (wall)")
     if sizes:
-        print(f"\nOne lighting trial's write ({args.writes} in a row) and one read of the {args.writes} trials a "
-              "process lacks, by study size (client wall, server CPU)")
+        print(f"\nOne lighting trial's write ({args.writes} in a row: client wall, server CPU) and one read of the "
+              f"{args.writes} trials a process lacks, into a mirror (client CPU, server CPU), by study size")
         print(f"{'study trials':>12s} {'write ms':>9s} {'server ms':>10s} {'vs empty':>9s} {'read ms':>8s} "
               f"{'server ms':>10s} {'vs empty':>9s}")
         empty = sizes[0]

@@ -23,7 +23,7 @@ import threading
 import warnings
 import weakref
 from pathlib import Path
-from typing import Callable, ContextManager, Iterator
+from typing import Any, Callable, ContextManager, Iterator
 
 import optuna
 
@@ -291,14 +291,18 @@ class PostgresStorage(optuna.storages.RDBStorage):
     Everything else is Optuna's.
     """
 
-    _conn: object = None
+    _conn: Any = None  # a connection of the engine's pool, checked out for good
 
-    def _connection(self):  # type: ignore[no-untyped-def]
-        if self._conn is None or self._conn.closed:
-            conn = self.engine.raw_connection().driver_connection
-            conn.autocommit = True
-            self._conn = conn
-        return self._conn
+    def _connection(self) -> Any:
+        """The storage's own psycopg connection, in autocommit mode. Held checked out (a pooled
+        connection let go would go back to the pool, autocommit and all, for Optuna's sessions)."""
+        if self._conn is not None and self._conn.driver_connection.closed:  # lost: a new one
+            self._conn.invalidate()
+            self._conn = None
+        if self._conn is None:
+            self._conn = self.engine.raw_connection()
+            self._conn.driver_connection.autocommit = True
+        return self._conn.driver_connection
 
     def __getstate__(self) -> dict:
         state = super().__getstate__()
