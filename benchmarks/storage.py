@@ -14,21 +14,19 @@ statement with ``log_statement=all``). Columns:
 - ``trips``: statements the server ran for the row's database a trial (every client request is
   one; the run's opening, checks and final read are in it).
 
-``postgresql-optuna`` is Optuna's own RDBStorage (the project's PostgreSQL path before issue 25)
-with 1 process, the baseline of ``postgresql``.
+``postgresql-optuna`` is Optuna's own RDBStorage (the project's PostgreSQL path before issue 25,
+``CONFIGURATOR_PLAIN_RDB=1``) with 1 process, the baseline of ``postgresql``.
 
-Then the cost of one trial's write and of one read of the trials a process lacks as the study
-grows (``--sizes``: studies filled with that many trials beforehand, a lighting trial written
-``--writes`` times; the empty study is the baseline): what a server does per trial at 100 hosts
-depends on it (docs/scaling.md). Run from the repository root:
+Run from the repository root:
 
-    .venv/bin/python benchmarks/storage.py [--trials 600] [--processes 1,2,4] [--repeats 3] [--sizes 0,10000,100000]
+    .venv/bin/python benchmarks/storage.py [--trials 600] [--processes 1,2,4] [--repeats 3]
 """
 
 from __future__ import annotations
 
 import argparse
 import multiprocessing
+import os
 import resource
 import statistics
 import sys
@@ -42,19 +40,17 @@ sys.path.insert(0, str(ROOT))
 
 import configurator as cf  # noqa: E402
 
+#: The environment variable that opens PostgreSQL studies on Optuna's RDBStorage as it is
+#: (configurator/search/_storage.py, PLAIN_RDB_ENV): the baseline row.
+PLAIN_RDB = "CONFIGURATOR_PLAIN_RDB"
+#: The trial system attribute naming the process that ran a trial (search/_storage.py, ATTR_OWNER).
+OWNER = "configurator:owner"
+
 
 def _cpu() -> float:
     """CPU seconds of this process and its ended children (the solve's workers)."""
     return sum(getattr(resource.getrusage(who), f) for who in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN)
                for f in ("ru_utime", "ru_stime"))
-
-
-def _baseline(task: cf.Task, trials: int, url: str, folder: str, out: "multiprocessing.Queue") -> None:
-    """One process on Optuna's own RDBStorage (in a process of its own: the switch is module state)."""
-    from configurator.search import _storage
-
-    _storage.BATCHED_POSTGRES = False
-    out.put(one(task, trials, 1, url, Path(folder)))
 
 
 def one(task: cf.Task, trials: int, processes: int, url: str | None, folder: Path) -> tuple[float, int, float | None]:
@@ -64,14 +60,7 @@ def one(task: cf.Task, trials: int, processes: int, url: str | None, folder: Pat
     started = time.perf_counter()
     run = cf.solve(named, out=folder, storage=url, workers=processes, write=False)
     seconds = time.perf_counter() - started
-    global SAMPLE
-    trials = run.study.get_trials(deepcopy=False)
-    SAMPLE = next((t for t in reversed(trials) if t.state.name == "COMPLETE"), SAMPLE)
-    return seconds, len(run.trials()), steady_rate(trials)
-
-
-#: A finished lighting trial of the last run, for the study-size rows.
-SAMPLE = None
+    return seconds, len(run.trials()), steady_rate(run.study.get_trials(deepcopy=False))
 
 
 def steady_rate(trials: list) -> float | None:
@@ -79,11 +68,9 @@ def steady_rate(trials: list) -> float | None:
     the first process finished its last, from the trials' completion times (each process stamps
     its own): the search's rate without worker start-up and the uneven end. None when no such
     moment exists (a process ended before the last one started)."""
-    from configurator.search._storage import ATTR_OWNER
-
     by_process: dict[tuple, list] = {}
     for t in trials:
-        by_process.setdefault(tuple(t.system_attrs[ATTR_OWNER]), []).append(t.datetime_complete)
+        by_process.setdefault(tuple(t.system_attrs[OWNER]), []).append(t.datetime_complete)
     begin = max(min(times) for times in by_process.values())
     end = min(max(times) for times in by_process.values())
     inside = sum(begin < t.datetime_complete <= end for t in trials)
@@ -99,54 +86,14 @@ def _row(storage: str, processes: int, trials: int, base: cf.Task, server, tmp: 
     statements, server_cpu, cpu = (server.statements(database) if url else 0), server.cpu_seconds(), _cpu()
     folder = tmp / task.name
     if storage == "postgresql-optuna":
-        context = multiprocessing.get_context("spawn")
-        out = context.Queue()
-        proc = context.Process(target=_baseline, args=(task, trials, url, str(folder), out))
-        proc.start()
-        seconds, held, steady = out.get()
-        proc.join()
-    else:
+        os.environ[PLAIN_RDB] = "1"
+    try:
         seconds, held, steady = one(task, trials, processes, url, folder)
+    finally:
+        os.environ.pop(PLAIN_RDB, None)
     return {"seconds": seconds, "held": held, "steady": steady, "client": (_cpu() - cpu) / held,
             "server": (server.cpu_seconds() - server_cpu) / held,
             "trips": (server.statements(database) - statements) / held if url else None}
-
-
-def _sizes(server, sizes: list[int], writes: int) -> list[tuple[int, float, float, float, float]]:
-    """Per study size: client wall ms and server CPU ms of one trial's write, and client CPU ms
-    (with adding them to a mirror) and server CPU ms of one read of the trials a process lacks
-    (it knows every trial but the last ``writes``)."""
-    import optuna
-    import psycopg
-
-    from configurator.search._optuna import study_id, trial_id
-    from configurator.search._storage import open_storage
-
-    rows = []
-    for size in sizes:
-        url = server.fresh_database()
-        storage = open_storage(Path("."), url)
-        study = optuna.create_study(storage=storage, directions=["minimize", "minimize"])
-        sid = study_id(study)
-        with psycopg.connect(url, autocommit=True) as conn:  # the study's earlier trials: rows only
-            conn.execute("INSERT INTO trials (number, study_id, state, datetime_start, datetime_complete) "
-                         "SELECT g, %s, 'COMPLETE', now(), now() FROM generate_series(0, %s - 1) AS g", (sid, size))
-            conn.execute("ANALYZE")
-            known = {r[0] for r in conn.execute("SELECT trial_id FROM trials WHERE study_id = %s", (sid,))}
-        cpu, started = server.cpu_seconds(), time.perf_counter()
-        for _ in range(writes):
-            storage.write_finished(sid, SAMPLE)
-        write_wall, write_cpu = time.perf_counter() - started, server.cpu_seconds() - cpu
-        cpu, started = server.cpu_seconds(), time.process_time()
-        new = storage.finished_trials(sid, known)
-        mirror = optuna.create_study(directions=["minimize", "minimize"])
-        mirror.add_trials(new)  # what a process does with them (search/_loop.py)
-        read_client, read_cpu = time.process_time() - started, server.cpu_seconds() - cpu
-        assert len(new) == writes and all(trial_id(t) not in known for t in new)
-        rows.append((size, 1000 * write_wall / writes, 1000 * write_cpu / writes, 1000 * read_client, 1000 * read_cpu))
-        print(f"study of {size} trials: a write {rows[-1][1]:.2f} ms", flush=True)
-        storage.engine.dispose()
-    return rows
 
 
 def _median(runs: list[dict], key: str) -> float | None:
@@ -159,8 +106,6 @@ def main() -> None:
     parser.add_argument("--trials", type=int, default=600)
     parser.add_argument("--processes", default="1,2,4", help="process counts, comma-separated (default 1,2,4)")
     parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--sizes", default="0,10000,100000", help="study sizes for the write and read costs")
-    parser.add_argument("--writes", type=int, default=200)
     args = parser.parse_args()
     counts = [int(c) for c in args.processes.split(",")]
     base = cf.load_task(ROOT / "examples" / "lighting.toml").with_overrides(sampler="random")
@@ -179,7 +124,6 @@ def main() -> None:
                     r = _row(storage, processes, args.trials, base, server, Path(tmp))
                     runs[storage, processes].append(r)
                     print(f"{storage:17s} {processes} processes: {r['held']} trials in {r['seconds']:.1f} s", flush=True)
-        sizes = _sizes(server, [int(n) for n in args.sizes.split(",")], args.writes) if args.sizes else []
     finally:
         server.stop()
     table = {key: {k: _median(v, k) for k in ("seconds", "held", "steady", "client", "server", "trips")}
@@ -210,16 +154,6 @@ def main() -> None:
           "server CPU a trial")
     print(f"postgresql against the journal, 1 process: {ratio(pg['steady'], table['journal', 1]['steady'])} (steady), "
           f"{ratio(pg['wall'], table['journal', 1]['wall'])} (wall)")
-    if sizes:
-        print(f"\nOne lighting trial's write ({args.writes} in a row: client wall, server CPU) and one read of the "
-              f"{args.writes} trials a process lacks, into a mirror (client CPU, server CPU), by study size")
-        print(f"{'study trials':>12s} {'write ms':>9s} {'server ms':>10s} {'vs empty':>9s} {'read ms':>8s} "
-              f"{'server ms':>10s} {'vs empty':>9s}")
-        empty = sizes[0]
-        for size, wall, cpu, read, read_cpu in sizes:
-            print(f"{size:12d} {wall:9.2f} {cpu:10.2f} {ratio(cpu, empty[2]):>9s} {read:8.1f} {read_cpu:10.1f} "
-                  f"{ratio(read_cpu, empty[4]):>9s}")
-
 
 if __name__ == "__main__":
     main()

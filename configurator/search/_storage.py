@@ -40,9 +40,9 @@ HEARTBEAT_S, GRACE_S = 10, 30
 OWNERLESS_S = 60.0
 #: Trial system attribute holding [host, pid] of the process that runs the trial.
 ATTR_OWNER = "configurator:owner"
-#: PostgreSQL studies open as :class:`PostgresStorage` (False: Optuna's RDBStorage as it is; the
-#: baseline row of benchmarks/storage.py, in its own process).
-BATCHED_POSTGRES = True
+#: Set (to anything but "" or "0") in the environment, PostgreSQL studies open on Optuna's
+#: RDBStorage as it is, the path before issue 25: the baseline of benchmarks/storage.py.
+PLAIN_RDB_ENV = "CONFIGURATOR_PLAIN_RDB"
 #: Key of the PostgreSQL advisory lock the configurator takes (any fixed 64-bit number).
 _PG_LOCK_KEY = 0x636F6E666967
 
@@ -270,7 +270,8 @@ def _open_rdb(url: str) -> optuna.storages.BaseStorage:
         # Two hosts starting on an empty database would race creating the tables: hold the lock.
         with lock(), warnings.catch_warnings():
             warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)  # heartbeats: stable since 2.x
-            fast = BATCHED_POSTGRES and postgres and engine.dialect.driver == "psycopg"
+            plain = os.environ.get(PLAIN_RDB_ENV, "") not in ("", "0")
+            fast = not plain and postgres and engine.dialect.driver == "psycopg"
             storage = (PostgresStorage if fast else optuna.storages.RDBStorage)(
                 url, heartbeat_interval=HEARTBEAT_S, grace_period=GRACE_S)
     except (sa_exc.SQLAlchemyError, optuna.exceptions.StorageInternalError, RuntimeError) as exc:
