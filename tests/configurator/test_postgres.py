@@ -228,8 +228,8 @@ def test_a_trial_is_at_most_five_round_trips(logging_server: pgtest.Server, tmp_
     task = _task(tmp_path)
     few, many = (_round_trips(logging_server, task, tmp_path, n, workers) for n in (8, 24))
     per_trial = (many - few) / 16
-    # One process: the trial's one write (it sees nothing new, so no read); two: plus reading the
-    # other's trial, and the main process reading the worker's trials for the progress report.
+    # A trial is its one write, which brings back the other process's trials too; the worker hands
+    # its trials to the main process itself. Issue 25 asks for at most 5.
     assert per_trial <= (1.0 if workers == 1 else 5.0), (few, many)
     assert many / 24 < 77 / 4  # the whole run, opening and results included: Optuna's RDB path was 77 a trial
 
