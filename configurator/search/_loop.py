@@ -3,13 +3,18 @@
 ``study.optimize`` on a journal file writes (and fsyncs) one log line per parameter, user
 attribute, constraint and state change: about twenty writes a trial, 15 ms of a 23 ms trial
 with NSGA-II on lighting. Here the sampler works on an in-memory mirror of the study and each
-finished trial goes to the real storage as one ``create_new_trial(template)``: one write a trial.
+finished trial goes to the real storage in one write (search/_storage.py: ``write_finished``; on
+PostgreSQL one request and one transaction).
 
 Other processes on the same study (workers, another machine on a database) are seen: the mirror
 imports the trials the storage has that this process did not write, before a trial once at least
 1 / ``IMPORT_SHARE`` of the study's trials have run here since the last import (every trial while
 the study has fewer than 200). Reading the storage is O(n): done every trial it grew from 0.16 ms (trials 100-200)
-to 0.95 ms (900-1000) on lighting, a third of the growth of the time outside evaluation.
+to 0.95 ms (900-1000) on lighting, a third of the growth of the time outside evaluation. On
+PostgreSQL the write brings back, in the same request, the trials other processes wrote since
+this process's last trial, and tells how many trials the study holds besides the one written:
+the storage is read only when that is more than the mirror has (a RUNNING trial of Optuna's own
+loop finished or failed since; then only the trials it lacks).
 """
 
 from __future__ import annotations
@@ -20,7 +25,8 @@ from typing import Callable, Sequence
 import optuna
 from optuna.trial import FrozenTrial, TrialState
 
-from ._optuna import optimize_loop, storage_of, study_id, trial_id
+from ._optuna import optimize_loop, trial_id
+from ._storage import finished_trials, write_finished
 
 Callback = Callable[[optuna.Study, FrozenTrial], None]
 FINISHED = (TrialState.COMPLETE, TrialState.FAIL, TrialState.PRUNED)
@@ -36,17 +42,33 @@ class MirroredLoop:
         self.mirror = optuna.create_study(directions=study.directions, sampler=study.sampler,
                                           storage=optuna.storages.InMemoryStorage())
         self._known: set[int] = set()  # trial ids of the real storage already in the mirror
+        self._newest: int | None = None  # the largest of them
         self._since_import = 0  # trials run here since the storage was last read
+        # Trials the storage had beyond _known at the last write (None: unknown). They may be
+        # RUNNING (Optuna's own loop in another process): a read then finds nothing, and costs one request.
+        self._unseen: int | None = None
         self.sampler_seconds = self.storage_seconds = 0.0
 
     def _import(self) -> None:
         if self._since_import and self._since_import < len(self._known) // IMPORT_SHARE:
             self._since_import += 1
             return
+        if self._unseen == 0:  # the last write saw nothing new: reading would find nothing
+            self._since_import += 1
+            return
         self._since_import = 1
-        new = [t for t in self.study.get_trials(deepcopy=False, states=FINISHED) if trial_id(t) not in self._known]
+        self._add(finished_trials(self.study, self._known))
+        self._unseen = None
+
+    def _note(self, stored_id: int) -> None:
+        self._known.add(stored_id)
+        self._newest = stored_id if self._newest is None else max(self._newest, stored_id)
+
+    def _add(self, trials: list[FrozenTrial]) -> None:
+        """Other processes' finished trials into the mirror (those it lacks)."""
+        new = [t for t in trials if trial_id(t) not in self._known]
         for t in new:
-            self._known.add(trial_id(t))
+            self._note(trial_id(t))
         if new:
             self.mirror.add_trials(new)
 
@@ -57,7 +79,6 @@ class MirroredLoop:
         An exception in ``catch`` fails its trial alone; any other is recorded as the trial's
         failure, ends the loop and propagates (as in ``study.optimize``).
         """
-        storage, sid = storage_of(self.study), study_id(self.study)
         # study.stop() is allowed only inside an optimize loop: this is one.
         with optimize_loop(self.study) as stop_requested:
             for _ in range(n_trials):
@@ -73,13 +94,14 @@ class MirroredLoop:
                 except BaseException:
                     # As study.optimize: the interrupted trial is recorded as failed, then the error goes on.
                     frozen = self.mirror.tell(trial, None, state=TrialState.FAIL, skip_if_finished=False)
-                    storage.create_new_trial(sid, template_trial=frozen)
+                    write_finished(self.study, frozen)
                     raise
                 started = time.perf_counter()
                 frozen = self.mirror.tell(trial, values, state=state, skip_if_finished=False)
-                tid = storage.create_new_trial(sid, template_trial=frozen)
-                self._known.add(tid)
-                persisted = storage.get_trial(tid)
+                persisted, others, news = write_finished(self.study, frozen, self._newest)
+                self._note(trial_id(persisted))
+                self._add(news)
+                self._unseen = None if others is None else others - (len(self._known) - 1)
                 self.storage_seconds += time.perf_counter() - started
                 for callback in callbacks:
                     callback(self.study, persisted)

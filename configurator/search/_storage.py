@@ -6,6 +6,10 @@ Everything here is about surviving: a journal lock that a killed process cannot 
 is left as it is), a journal read without writing a byte (``report`` on a read-only folder), a
 PostgreSQL schema created by two hosts at once (under an advisory lock), connection problems
 and a connection lost mid-run as one line, and RUNNING trials whose process is gone.
+
+On PostgreSQL (through psycopg 3) the study is a :class:`PostgresStorage`: Optuna's RDB storage
+whose finished trial is one request and one transaction (as the journal's one line a trial),
+and whose reads of trials are one request each.
 """
 
 from __future__ import annotations
@@ -19,14 +23,15 @@ import threading
 import warnings
 import weakref
 from pathlib import Path
-from typing import Callable, ContextManager, Iterator
+from typing import Any, Callable, ContextManager, Iterator
 
 import optuna
 
 from .._errors import ConfiguratorError, RunFailed
 from .._files import JOURNAL_NAME, RUN_INFO
 from .._lock import lock, shared_lock, unlock
-from ._optuna import JournalFileLock, fail_trial, set_trial_system_attr
+from ._optuna import (JournalFileLock, fail_trial, pg_read_trials, pg_trials, pg_write_trial_sql, renumbered,
+                      set_trial_system_attr, backend_of, storage_of, study_id, trial_id)
 
 #: RDB heartbeats [s]: a trial on another host whose process stops beating for GRACE_S is failed.
 HEARTBEAT_S, GRACE_S = 10, 30
@@ -35,6 +40,9 @@ HEARTBEAT_S, GRACE_S = 10, 30
 OWNERLESS_S = 60.0
 #: Trial system attribute holding [host, pid] of the process that runs the trial.
 ATTR_OWNER = "configurator:owner"
+#: Set (to anything but "" or "0") in the environment, PostgreSQL studies open on Optuna's
+#: RDBStorage as it is, the path before issue 25: the baseline of benchmarks/storage.py.
+PLAIN_RDB_ENV = "CONFIGURATOR_PLAIN_RDB"
 #: Key of the PostgreSQL advisory lock the configurator takes (any fixed 64-bit number).
 _PG_LOCK_KEY = 0x636F6E666967
 
@@ -262,13 +270,91 @@ def _open_rdb(url: str) -> optuna.storages.BaseStorage:
         # Two hosts starting on an empty database would race creating the tables: hold the lock.
         with lock(), warnings.catch_warnings():
             warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)  # heartbeats: stable since 2.x
-            storage = optuna.storages.RDBStorage(url, heartbeat_interval=HEARTBEAT_S, grace_period=GRACE_S)
+            plain = os.environ.get(PLAIN_RDB_ENV, "") not in ("", "0")
+            fast = not plain and postgres and engine.dialect.driver == "psycopg"
+            storage = (PostgresStorage if fast else optuna.storages.RDBStorage)(
+                url, heartbeat_interval=HEARTBEAT_S, grace_period=GRACE_S)
     except (sa_exc.SQLAlchemyError, optuna.exceptions.StorageInternalError, RuntimeError) as exc:
         raise StorageError(f"--storage {shown}: {_one_line(exc)}") from None
     finally:
         engine.dispose()
     _LOCKS[storage] = lock
     return storage
+
+
+class PostgresStorage(optuna.storages.RDBStorage):
+    """Optuna's RDB storage on PostgreSQL with a finished trial written in one request.
+
+    ``RDBStorage.create_new_trial(template_trial=...)`` checks and inserts a row at a time: about
+    60 round trips for a trial of lighting, ``get_trial`` 8 more. Here :meth:`write_finished` is
+    one request (one transaction: a kill leaves the trial whole or absent), :meth:`get_trial` and
+    :meth:`finished_trials` one each, on a connection of this storage's own in autocommit mode.
+    Everything else is Optuna's.
+    """
+
+    _conn: Any = None  # a connection of the engine's pool, checked out for good
+
+    def _connection(self) -> Any:
+        """The storage's own psycopg connection, in autocommit mode. Held checked out (a pooled
+        connection let go would go back to the pool, autocommit and all, for Optuna's sessions)."""
+        if self._conn is not None and self._conn.driver_connection.closed:  # lost: a new one
+            self._conn.invalidate()
+            self._conn = None
+        if self._conn is None:
+            self._conn = self.engine.raw_connection()
+            self._conn.driver_connection.autocommit = True
+        return self._conn.driver_connection
+
+    def __getstate__(self) -> dict:
+        state = super().__getstate__()
+        state.pop("_conn", None)
+        return state
+
+    def write_finished(self, study: int, trial: optuna.trial.FrozenTrial, after: int | None = None
+                       ) -> tuple[optuna.trial.FrozenTrial, int, list[optuna.trial.FrozenTrial]]:
+        """Write the finished ``trial`` (as ``create_new_trial(study, template_trial=trial)``);
+        returns it as stored, how many trials the study held besides it (its number) and, with
+        ``after`` (a trial id), the other finished trials of id above it, in the same request."""
+        cur = self._connection().execute(pg_write_trial_sql(study, trial, after))
+        results = []
+        while True:
+            results.append(cur.fetchall())
+            if not cur.nextset():
+                break
+        ((tid, number),) = results[1]
+        others = [t for t in pg_trials(results[2]) if trial_id(t) != tid] if after is not None else []
+        return renumbered(trial, number, tid), number, others
+
+    def finished_trials(self, study: int, known: set[int]) -> list[optuna.trial.FrozenTrial]:
+        """The study's finished trials whose ids are not in ``known``, in id order."""
+        return pg_read_trials(self._connection(), study=study, exclude=known)
+
+    def get_trial(self, trial_id: int) -> optuna.trial.FrozenTrial:
+        found = pg_read_trials(self._connection(), trial=trial_id)
+        if not found:
+            raise KeyError(f"No trial with trial_id {trial_id} exists.")
+        return found[0]
+
+
+def write_finished(study: optuna.Study, trial: optuna.trial.FrozenTrial, after: int | None = None
+                   ) -> tuple[optuna.trial.FrozenTrial, int | None, list[optuna.trial.FrozenTrial]]:
+    """Write a finished trial into ``study``'s storage in one write: returns it as stored and, on
+    PostgreSQL, how many trials the study held besides it and (given ``after``, a trial id) the
+    other finished trials of id above ``after`` (None and [] elsewhere)."""
+    storage, sid = backend_of(study), study_id(study)
+    if isinstance(storage, PostgresStorage):
+        return storage.write_finished(sid, trial, after)
+    storage = storage_of(study)
+    return storage.get_trial(storage.create_new_trial(sid, template_trial=trial)), None, []
+
+
+def finished_trials(study: optuna.Study, known: set[int]) -> list[optuna.trial.FrozenTrial]:
+    """``study``'s finished trials whose storage ids are not in ``known``, in id order."""
+    storage = backend_of(study)
+    if isinstance(storage, PostgresStorage):
+        return storage.finished_trials(study_id(study), known)
+    states = (optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.FAIL, optuna.trial.TrialState.PRUNED)
+    return [t for t in study.get_trials(deepcopy=False, states=states) if trial_id(t) not in known]
 
 
 def lost_connection(exc: BaseException, url: str | None) -> RunFailed | None:
@@ -282,7 +368,7 @@ def lost_connection(exc: BaseException, url: str | None) -> RunFailed | None:
     cause: BaseException | None = exc
     while cause is not None and id(cause) not in seen:
         seen.add(id(cause))
-        if isinstance(cause, (sa_exc.OperationalError, sa_exc.InterfaceError)) or (
+        if isinstance(cause, (sa_exc.OperationalError, sa_exc.InterfaceError, *_psycopg_lost())) or (
                 isinstance(cause, sa_exc.DBAPIError) and cause.connection_invalidated):
             return RunFailed(f"lost the connection to the database {describe_url(url)} ({_one_line(cause)}); the "
                              "finished trials are in the study; resume with the same configurator solve command "
@@ -290,6 +376,15 @@ def lost_connection(exc: BaseException, url: str | None) -> RunFailed | None:
         cause = cause.__cause__ if cause.__cause__ is not None else (
             None if cause.__suppress_context__ else cause.__context__)
     return None
+
+
+def _psycopg_lost() -> tuple[type[BaseException], ...]:
+    """psycopg's own lost-connection errors (PostgresStorage's requests go to psycopg directly)."""
+    try:
+        import psycopg
+    except ModuleNotFoundError:
+        return ()
+    return (psycopg.OperationalError, psycopg.InterfaceError)
 
 
 def _one_line(exc: BaseException) -> str:
