@@ -1,7 +1,9 @@
 """Pictures of the Rerun web viewer for the README: ``docs/viewer_opening.png`` (the page as
-it opens) and ``docs/viewer_postures.png`` (the opening design at every target posture).
+it opens) and ``docs/viewer_postures.png`` (the opening design at every target posture), or with
+``--motion`` (a ``[motion]`` task) ``docs/viewer_motion.png`` alone (the opening design's motion).
 
     .venv/bin/python docs/screenshots.py [--task examples/lighting.toml] [--trials 300] [--run DIR]
+    .venv/bin/python docs/screenshots.py --motion --task examples/pick_place.toml [--run DIR]
 
 It does what a user does: ``configurator.solve`` (unless ``--run`` names a solved run), then
 ``configurator view RUN --web``, and opens the printed WebGL page in headless Chromium (Debian's
@@ -10,8 +12,11 @@ crashes, hence the flags and ``renderer=webgl``). Chromium is driven over its De
 waits until the viewer has read the file and come to rest (paused at the end of the ``pareto``
 timeline), then captures the page. The postures picture loads a second blueprint (served here:
 ``view --web`` serves the recording only): a grid of the per-target views, without the base
-region, so that the viewer's own framing (the scene's bounds) is the arm and the targets. Every process started here is stopped
-at the end.
+region, so that the viewer's own framing (the scene's bounds) is the arm and the targets. The
+motion picture's blueprint is the recording's "motion" view alone on the ``motion`` timeline,
+its parts shown at the sample where the end effector is highest (on its way over an obstacle;
+a blueprint cannot place the time cursor, so the view's visible time range does). Every process
+started here is stopped at the end.
 """
 
 from __future__ import annotations
@@ -196,13 +201,14 @@ def serve_one(path: Path, origin: str) -> http.server.ThreadingHTTPServer:
     return server
 
 
-def shoot(chromium: Chromium, url: str, out: Path, wait: float, settle: float) -> dict | None:
-    """Open ``url``, wait until the viewer rests (paused, nothing loading), save a PNG."""
+def shoot(chromium: Chromium, url: str, out: Path, wait: float, settle: float,
+          timeline: str = "pareto") -> dict | None:
+    """Open ``url``, wait until the viewer rests (paused on ``timeline``, nothing loading), save a PNG."""
     chromium.call("Page.navigate", {"url": url}, page=True)
     deadline, state = time.monotonic() + wait, None
     while time.monotonic() < deadline:
         state = chromium.viewer_state()
-        if state and state["timeline"] == "pareto" and state["play_state"] == PAUSED and not state["loading"]:
+        if state and state["timeline"] == timeline and state["play_state"] == PAUSED and not state["loading"]:
             break
         time.sleep(2)
     else:
@@ -224,6 +230,36 @@ def postures_blueprint(targets: int) -> rrb.Blueprint:
                          rrb.BlueprintPanel(state="collapsed"), rrb.SelectionPanel(state="collapsed"))
 
 
+def motion_blueprint(sample: int) -> rrb.Blueprint:
+    """The opening design's motion (the recording's ``world/motion``): the scene, the end
+    effector's path and the parts and end effector at ``sample`` of the ``motion`` timeline."""
+    at_sample = rrb.VisibleTimeRange("motion", start=rrb.TimeRangeBoundary.absolute(seq=sample),
+                                     end=rrb.TimeRangeBoundary.absolute(seq=sample))
+    view = rrb.Spatial3DView(origin="world", name="motion", time_ranges=at_sample,
+                             contents=["+ /world/targets", "+ /world/environment/**", "+ /world/motion/**"])
+    return rrb.Blueprint(view, rrb.TimePanel(timeline="motion", state="collapsed",
+                                             loop_mode=rrb.components.LoopMode.Off),
+                         rrb.BlueprintPanel(state="collapsed"), rrb.SelectionPanel(state="collapsed"))
+
+
+def motion_samples(run: Path) -> tuple[int, int]:
+    """(the sample with the highest end effector, the number of samples) of the recommended
+    design's ``motion.csv`` (its rows are the ``motion`` timeline's samples)."""
+    import csv
+
+    import configurator as cf
+
+    design = cf.open_run(run).recommended()
+    if design is None:
+        raise SystemExit(f"{run}: no front design, so no motion to show")
+    path = run / "designs" / f"trial-{design.trial}.motion.csv"
+    if not path.is_file():
+        raise SystemExit(f"{path}: missing; --motion needs a run of a task with [motion]")
+    with path.open() as f:
+        z = [float(row["ee_z"]) for row in csv.DictReader(f)]
+    return max(range(len(z)), key=z.__getitem__), len(z)
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--task", default=str(ROOT / "examples" / "lighting.toml"))
@@ -233,6 +269,8 @@ def main() -> int:
     parser.add_argument("--size", default="1600x900")
     parser.add_argument("--wait", type=float, default=600, help="seconds to wait for the viewer to come to rest")
     parser.add_argument("--settle", type=float, default=10)
+    parser.add_argument("--motion", action="store_true",
+                        help="render docs/viewer_motion.png only (the opening design's motion; a [motion] task)")
     args = parser.parse_args()
     import configurator as cf
 
@@ -245,8 +283,12 @@ def main() -> int:
         cf.solve(task, trials=args.trials, out=run)
     # Where the viewer must come to rest: the last step of ``pareto``, one after the final front's designs.
     rest = 1 + sum(1 for design in cf.open_run(run).front() if design.overall)
-    blueprint = work / "postures.rbl"
-    postures_blueprint(len(task.targets)).save("configurator", str(blueprint))
+    blueprint = work / ("motion.rbl" if args.motion else "postures.rbl")
+    if args.motion:
+        sample, samples = motion_samples(run)
+        motion_blueprint(sample).save("configurator", str(blueprint))
+    else:
+        postures_blueprint(len(task.targets)).save("configurator", str(blueprint))
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
@@ -259,11 +301,15 @@ def main() -> int:
         if not page.startswith("http"):
             raise SystemExit(f"configurator view did not print its page: {printed}")
         chromium = Chromium(work / "profile", size)
-        states.append(shoot(chromium, page, args.out / "viewer_opening.png", args.wait, args.settle))
+        if not args.motion:
+            states.append(shoot(chromium, page, args.out / "viewer_opening.png", args.wait, args.settle))
         blueprints = serve_one(blueprint, f"http://127.0.0.1:{port}")
         rbl_url = f"http://127.0.0.1:{blueprints.server_address[1]}/{blueprint.name}"
         both = page.replace("&renderer", f"&url={urllib.parse.quote(rbl_url, safe='')}&renderer")
-        states.append(shoot(chromium, both, args.out / "viewer_postures.png", args.wait, args.settle))
+        if args.motion:
+            states.append(shoot(chromium, both, args.out / "viewer_motion.png", args.wait, args.settle, "motion"))
+        else:
+            states.append(shoot(chromium, both, args.out / "viewer_postures.png", args.wait, args.settle))
     finally:
         if blueprints is not None:
             blueprints.shutdown()
@@ -272,9 +318,11 @@ def main() -> int:
             chromium.close()
         stop(view)
         shutil.rmtree(work, ignore_errors=True)
-    wrong = [s for s in states if not s or (s["timeline"], s["time"], s["play_state"]) != ("pareto", rest, PAUSED)]
+    # At rest: paused at the end of its timeline (the motion's last sample, the pareto step of the opening design).
+    timeline, rest = ("motion", samples - 1) if args.motion else ("pareto", rest)
+    wrong = [s for s in states if not s or (s["timeline"], s["time"], s["play_state"]) != (timeline, rest, PAUSED)]
     if wrong:
-        print(f"the viewer did not open paused on pareto step {rest} (the opening design): {wrong}", file=sys.stderr)
+        print(f"the viewer did not come to rest paused on {timeline} {rest}: {wrong}", file=sys.stderr)
     return 1 if wrong else 0
 
 
