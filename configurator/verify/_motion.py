@@ -5,72 +5,44 @@ Checked: the segments are the task's stops in order (``[motion] return`` adds th
 each segment starts and ends at the reported target postures; every sample within the URDF's
 joint limits; between consecutive samples no corner of any collision box moves more than
 :data:`SPACING` (pinocchio's placements; a box's farthest-moving point is a corner); the end
-effector column is pinocchio's; no sample collides (coal, the rules of :mod:`._verify`); the
+effector column is pinocchio's; no sample collides (coal, the rule of :mod:`._collide`); the
 least clearance and the joint-space length are the reported ones.
 """
 
 from __future__ import annotations
 
 import csv
-import json
 import math
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
+
+from ..task._task import Task
+from ._collide import Environment, UrdfModel
+from ._reference import TOLERANCE
 
 SPACING = 0.005  #: [m] written here, not imported: the rule verify holds the motion to
 _SIGNS = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float)
 
 
-def stops_of(run_dir: Path, targets: int) -> list[int] | None:
-    """The visiting order the run's task copy asks for; None without ``[motion]``."""
-    task = json.loads((run_dir / "task.json").read_text())
-    if "motion" not in task:
-        return None
-    back = bool(task["motion"].get("return", False))
-    return list(range(targets)) + ([0] if back and targets > 1 else [])
-
-
-def verify_motion(run_dir: Path, design: dict[str, Any], joint_overlap: float, env: Any,
-                  signed_distance: Callable[..., float], point_box: Callable[..., float], tolerance: float) -> list[str]:
+def verify_motion(run_dir: Path, design: dict[str, Any], m: UrdfModel, env: Environment, task: Task) -> list[str]:
     """Problems with a design's motion ([] when it agrees, or when the task has no [motion]).
 
-    ``env`` (the fixed bodies as coal shapes), ``signed_distance``, ``point_box`` and
-    ``tolerance`` are :mod:`._verify`'s, passed in so that both hold one set of rules (and this
-    module does not import that one, which calls it)."""
-    if "motion" not in design and not (run_dir / "task.json").is_file():
-        return []  # a run folder from before task copies: no [motion] then
-    stops = stops_of(run_dir, len(design["targets"]))
-    if stops is None:
+    ``m`` is the design's URDF as :mod:`._verify` read it, ``env`` the task's fixed bodies: both
+    modules hold the one collision rule of :mod:`._collide` and the one :data:`TOLERANCE`."""
+    if task.motion is None:
         return [] if "motion" not in design else ["a motion is reported but the task copy has no [motion]"]
     if "motion" not in design:
         return ["the task has [motion] but pareto.json reports no motion"]
-    import coal
-    import pinocchio as pin
-
-    from ._urdf_parts import part_tree
-
-    TOLERANCE, _signed_distance, _point_box = tolerance, signed_distance, point_box
+    stops = list(task.motion.stops(len(design["targets"])))
+    model, data, gdata, ee = m.model, m.data, m.gdata, m.ee
+    names = list(design["targets"][0]["q"])
 
     reported = design["motion"]
     problems: list[str] = []
     if reported["stops"] != stops:
         problems.append(f"motion stops {reported['stops']} reported, the task copy gives {stops}")
-    urdf = run_dir / design["urdf"]
-    model = pin.buildModelFromUrdf(str(urdf))
-    geom = pin.buildGeomFromUrdf(model, str(urdf), pin.GeometryType.COLLISION)
-    data, gdata = model.createData(), pin.GeometryData(geom)
-    tree = part_tree(urdf)
-    ee, base_frame = model.getFrameId("end_effector"), model.getFrameId(tree.base)
-    links = [model.frames[g.parentFrame].name for g in geom.geometryObjects]
-    shapes = [g.geometry for g in geom.geometryObjects]
-    pairs = [(i, j, tree.allowance(links[i], links[j], joint_overlap))
-             for i in range(len(links)) for j in range(i + 1, len(links))]
-    pairs = [(i, j, a) for i, j, a in pairs if a is not None]
-    on_surface = [(i, tree.allowance(tree.base, links[i], joint_overlap)) for i in range(len(links)) if links[i] != tree.base]
-    on_surface = [(i, 0.0 if a is None else a) for i, a in on_surface]
-    names = list(design["targets"][0]["q"])
 
     with open(run_dir / reported["file"], newline="") as f:
         rows = list(csv.DictReader(f))
@@ -82,13 +54,10 @@ def verify_motion(run_dir: Path, design: dict[str, Any], joint_overlap: float, e
         return problems
 
     def q_of(row: dict[str, str]) -> np.ndarray:
-        q = np.zeros(model.nq)
-        for name in names:
-            q[model.joints[model.getJointId(name)].idx_q] = float(row[name])
-        return q
+        return m.q_of({name: float(row[name]) for name in names})
 
     def target_q(k: int) -> np.ndarray:
-        return q_of({n: str(v) for n, v in design["targets"][k]["q"].items()})
+        return m.q_of(design["targets"][k]["q"])
 
     clearance, length = math.inf, 0.0
     lo, hi = model.lowerPositionLimit, model.upperPositionLimit
@@ -108,32 +77,20 @@ def verify_motion(run_dir: Path, design: dict[str, Any], joint_overlap: float, e
             at = f"{where} sample {p}"
             if np.any(q < lo - TOLERANCE) or np.any(q > hi + TOLERANCE):
                 problems.append(f"{at}: q outside the URDF joint limits")
-            pin.framesForwardKinematics(model, data, q)
-            pin.updateGeometryPlacements(model, data, geom, gdata, q)
+            m.place(q)
             xyz = np.array([float(row[k]) for k in ("ee_x", "ee_y", "ee_z")])
             if np.linalg.norm(xyz - data.oMf[ee].translation) > TOLERANCE:
                 problems.append(f"{at}: end effector {np.round(xyz, 6).tolist()} written, the URDF gives "
                                 f"{np.round(data.oMf[ee].translation, 6).tolist()} m")
             corners = np.array([(M.rotation @ (g.geometry.halfSide * _SIGNS).T).T + M.translation
-                                for g, M in zip(geom.geometryObjects, gdata.oMg)])
+                                for g, M in zip(m.geom.geometryObjects, gdata.oMg)])
             if previous is not None:
                 moved = float(np.max(np.linalg.norm(corners - previous, axis=2), initial=0.0))
                 if moved > SPACING + TOLERANCE:
                     problems.append(f"{at}: a box corner moves {1000 * moved:.2f} mm from the previous sample "
                                     f"(at most {1000 * SPACING:g} mm)")
             previous = corners
-            placed = [coal.Transform3s(M.rotation, M.translation) for M in gdata.oMg]
-            values = [(_signed_distance(shapes[i], placed[i], shapes[j], placed[j]) + a, f"{links[i]} and {links[j]}")
-                      for i, j, a in pairs]
-            for name, box, size, R, pos in env.obstacles:
-                T = coal.Transform3s(R, pos)
-                values += [(_signed_distance(shapes[i], placed[i], box, T), f"{links[i]} and {name}")
-                           for i in range(len(links))]
-                if tree.base not in links:
-                    values.append((_point_box(data.oMf[base_frame].translation, size, R, pos), f"{tree.base} and {name}"))
-            if env.surface is not None:
-                values += [(_signed_distance(shapes[i], placed[i], env.surface, coal.Transform3s()) + a,
-                            f"{links[i]} and the surface") for i, a in on_surface]
+            values = m.distances(env)
             for value, what in values:
                 if value < -TOLERANCE:
                     problems.append(f"{at}: {what} collide, {1000 * -value:.3f} mm beyond the allowance")

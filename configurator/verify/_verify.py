@@ -12,10 +12,11 @@ against ``error``; ``computeGeneralizedGravity`` against ``torque``; the sums ag
 ``e_tau`` (and every other measure of the objective registry the design reports: the mass from
 the URDF's inertials less the task's payload, the price from the parts list and the catalog copy,
 the parts list itself against the URDF, each of the task copy's limits); ``|tau| <= effort`` (the
-URDF's rated torque) against ``within_rating``; and the collision pairs (:mod:`._urdf_parts`), the task's obstacles and surface with coal's signed
-distances: no pair may penetrate beyond its allowance, and the least distance plus allowance
-over all postures must equal the reported ``clearance``. With ``[motion]``, the design's motion
-file too (:mod:`._motion`). Everything must agree to :data:`TOLERANCE`.
+URDF's rated torque) against ``within_rating``; and the collision rule of :mod:`._collide` (the
+pairs of :mod:`._urdf_parts`, the task's obstacles and surface, coal's signed distances): no pair
+may penetrate beyond its allowance, and the least distance plus allowance over all postures must
+equal the reported ``clearance``. With ``[motion]``, the design's motion file too (:mod:`._motion`,
+from the same URDF model and the same rule). Everything must agree to :data:`TOLERANCE`.
 
 A check of another kind (a simulator's model of the same URDF) is one more function of
 ``(run_dir, design, reference) -> problems`` in :data:`EXTRA_CHECKS`.
@@ -36,7 +37,7 @@ from .._errors import ConfiguratorError
 from .._files import PARETO_NAME
 from ..export._check import mjcf_problems
 from ._reference import TOLERANCE, Reference, design_problems, front_problems, read_reference, surface_height, surface_problem
-from ._urdf_parts import part_tree
+from ._collide import Environment, UrdfModel
 from ..objectives._registry import Derived
 from ._copies import RunCopies, parts_problems
 from ._objectives import listed_price, objective_problems
@@ -58,51 +59,18 @@ class DesignCheck:
     clearance: float
 
 
-def _signed_distance(shape_a: Any, T_a: Any, shape_b: Any, T_b: Any) -> float:
-    import coal
-
-    request = coal.DistanceRequest()
-    request.gjk_tolerance = request.epa_tolerance = 1e-10
-    return float(coal.distance(shape_a, T_a, shape_b, T_b, request, coal.DistanceResult()))
-
-
-def _point_box(point: np.ndarray, size: np.ndarray, R: np.ndarray, p: np.ndarray) -> float:
-    """Signed distance [m] of a point to a box: outside the distance, inside minus the depth."""
-    local = R.T @ (point - p)
-    excess = np.abs(local) - 0.5 * size
-    return float(np.linalg.norm(np.maximum(excess, 0.0)) if np.any(excess > 0) else np.max(excess))
-
-
-class _Environment:
-    """The task's fixed bodies as coal shapes: its obstacles and the surface at ``surface_z`` [m]."""
-
-    def __init__(self, ref: Reference, surface_z: float | None) -> None:
-        import coal
-
-        self.obstacles = [(o.name, coal.Box(*o.size), np.asarray(o.size, float), o.T_world_box[:3, :3].copy(),
-                           o.T_world_box[:3, 3].copy()) for o in ref.environment.obstacles]
-        self.surface = None if surface_z is None else coal.Halfspace(np.array([0.0, 0.0, 1.0]), float(surface_z))
-
-
 def verify_design(run_dir: Path, design: dict[str, Any], ref: Reference) -> DesignCheck:
     """Check one design of ``pareto.json`` against its URDF and the run's task (see the module docstring)."""
     import coal
     import pinocchio as pin
 
     urdf = run_dir / design["urdf"]
-    model = pin.buildModelFromUrdf(str(urdf))
-    geom = pin.buildGeomFromUrdf(model, str(urdf), pin.GeometryType.COLLISION)
-    data, gdata = model.createData(), pin.GeometryData(geom)
-    tree = part_tree(urdf)
-    joint_overlap = ref.catalog.joint_overlap
-    ee = model.getFrameId("end_effector")
-    base_frame = model.getFrameId(tree.base)
-    links = [model.frames[g.parentFrame].name for g in geom.geometryObjects]
+    m = UrdfModel(urdf, ref.catalog.joint_overlap)
+    model, data, geom, gdata, tree, ee, base_frame, links = (m.model, m.data, m.geom, m.gdata, m.tree, m.ee,
+                                                             m.base_frame, m.links)
 
     # What the task says this design stands in: the base fixed, so the base mount's boxes at q = 0.
-    q0 = pin.neutral(model)
-    pin.framesForwardKinematics(model, data, q0)
-    pin.updateGeometryPlacements(model, data, geom, gdata, q0)
+    m.place(pin.neutral(model))
     T_world_base = data.oMf[base_frame].homogeneous.copy()
     base_boxes = [(np.asarray(g.geometry.halfSide, float), gdata.oMg[k].homogeneous.copy())
                   for k, g in enumerate(geom.geometryObjects) if links[k] == tree.base and isinstance(g.geometry, coal.Box)]
@@ -115,26 +83,19 @@ def verify_design(run_dir: Path, design: dict[str, Any], ref: Reference) -> Desi
         problems.append(line)
     for check in EXTRA_CHECKS:
         problems += check(run_dir, design, ref)
-    env = _Environment(ref, surface_z)
-    pairs = [(i, j, tree.allowance(links[i], links[j], joint_overlap))
-             for i in range(len(links)) for j in range(i + 1, len(links))]
-    pairs = [(i, j, a) for i, j, a in pairs if a is not None]
-    on_surface = [(i, tree.allowance(tree.base, links[i], joint_overlap)) for i in range(len(links)) if links[i] != tree.base]
-    on_surface = [(i, 0.0 if a is None else a) for i, a in on_surface]
+    env = Environment(ref.environment, surface_z)
 
     e_x = e_tau = 0.0
     worst_error = -math.inf if design["targets"] else math.nan
     worst_rating = -math.inf
     clearance = math.inf
     for k, (target, task_target) in enumerate(zip(design["targets"], ref.task.targets)):
-        q = np.zeros(model.nq)
-        for name, angle in target["q"].items():
-            q[model.joints[model.getJointId(name)].idx_q] = angle
+        q = m.q_of(target["q"])
         where = f"target {k}"
         lo, hi = model.lowerPositionLimit, model.upperPositionLimit
         if np.any(q < lo - TOLERANCE) or np.any(q > hi + TOLERANCE):
             problems.append(f"{where}: q outside the URDF joint limits")
-        pin.framesForwardKinematics(model, data, q)
+        m.place(q)
         reached = data.oMf[ee].translation.copy()
         if np.linalg.norm(reached - np.array(target["reached"])) > TOLERANCE:
             problems.append(f"{where}: reached {np.round(target['reached'], 6).tolist()} but the URDF gives "
@@ -154,19 +115,7 @@ def verify_design(run_dir: Path, design: dict[str, Any], ref: Reference) -> Desi
         e_tau += float(np.linalg.norm(tau))
         worst_rating = max(worst_rating, float(np.max(np.abs(tau) - model.effortLimit, initial=-math.inf)))
 
-        pin.updateGeometryPlacements(model, data, geom, gdata, q)
-        placed = [coal.Transform3s(M.rotation, M.translation) for M in gdata.oMg]
-        shapes = [g.geometry for g in geom.geometryObjects]
-        values = [(_signed_distance(shapes[i], placed[i], shapes[j], placed[j]) + a, f"{links[i]} and {links[j]}")
-                  for i, j, a in pairs]
-        for name, box, size, R, p in env.obstacles:
-            T = coal.Transform3s(R, p)
-            values += [(_signed_distance(shapes[i], placed[i], box, T), f"{links[i]} and {name}") for i in range(len(links))]
-            if tree.base not in links:  # a base mount without geometry: its origin must be outside
-                values.append((_point_box(data.oMf[base_frame].translation, size, R, p), f"{tree.base} and {name}"))
-        if env.surface is not None:
-            values += [(_signed_distance(shapes[i], placed[i], env.surface, coal.Transform3s()) + a,
-                        f"{links[i]} and the surface") for i, a in on_surface]
+        values = m.distances(env)
         for value, what in values:
             if value < -TOLERANCE:
                 problems.append(f"{where}: {what} collide, {1000 * -value:.3f} mm beyond the allowance")
@@ -188,7 +137,7 @@ def verify_design(run_dir: Path, design: dict[str, Any], ref: Reference) -> Desi
     expected = math.inf if reported_clearance is None else float(reported_clearance)
     if not (math.isinf(expected) and math.isinf(clearance)) and not abs(expected - clearance) <= TOLERANCE:
         problems.append(f"clearance {expected:.6g} m reported, {clearance:.6g} m from the URDF")
-    problems += verify_motion(run_dir, design, joint_overlap, env, _signed_distance, _point_box, TOLERANCE)
+    problems += verify_motion(run_dir, design, m, env, ref.task)
     return DesignCheck(int(design["trial"]), len(design["targets"]), tuple(problems), clearance)
 
 
