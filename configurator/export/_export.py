@@ -37,7 +37,9 @@ class Selected:
     reached: tuple[tuple[float, ...], ...]
 
 
-def _read_front(run_dir: Path) -> dict[str, Any]:
+def read_front(run_dir: Path) -> dict[str, Any]:
+    """A run folder's ``pareto.json`` (:class:`ConfiguratorError` when missing, damaged or
+    without a list of designs); ``export``, ``simulate`` and ``verify`` read it here."""
     path = run_dir / PARETO_NAME
     try:
         front = json.loads(path.read_text())
@@ -72,14 +74,14 @@ def select(run_dir: str | Path, trial: int | None = None,
            need_urdf: bool = True) -> tuple["Task", "Grammar", list[Selected]]:
     """The run's task, grammar and designs: trial ``trial``, or every design of the front (whose
     URDFs must be in ``designs/`` unless not ``need_urdf``)."""
-    from grammar import Grammar, load_catalog
+    from grammar import Grammar
 
     from ..results._task_copy import read_task_copy
 
     run_dir = Path(run_dir)
     task, storage = read_task_copy(run_dir)
-    front = _read_front(run_dir)
-    grammar = Grammar(load_catalog(task.catalog_path))
+    front = read_front(run_dir)
+    grammar = Grammar(task.catalog)  # the catalog copy, read by read_task_copy
     entries = {int(e.get("trial", -1)): e for e in front["designs"] if isinstance(e, dict)}
     if trial is None:
         return task, grammar, [_from_front(run_dir, e, need_urdf) for e in entries.values()]

@@ -1,6 +1,6 @@
-"""What the objective checks of ``configurator verify`` take from the run's task and catalog copies
-(:mod:`._reference` reads them): the payload, the limits and the catalog's prices, and the check
-of a design's parts list against its URDF.
+"""What the objective checks of ``configurator verify`` take from the run's catalog copy
+(:mod:`._reference` reads it): a parts list's price, and the check of a design's parts list
+against its URDF.
 """
 
 from __future__ import annotations
@@ -9,7 +9,6 @@ import math
 import re
 import xml.etree.ElementTree as ET
 from collections import Counter
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -17,29 +16,21 @@ from typing import Any
 _HEADER = re.compile(r"configurator assembly from catalog (\S+): base (\S+); links ([^;]*); lengths")
 
 
-@dataclass(frozen=True)
-class RunCopies:
-    """payload [kg]; limits (name, bound); catalog: the grammar Catalog of the copy, or None."""
-
-    payload: float | None
-    limits: tuple[tuple[str, float], ...]
-    catalog: Any
-
-    def price(self, parts: list[dict[str, Any]], problems: list[str]) -> float:
-        """The parts list priced from the catalog copy; NaN (and a problem) for a part it lacks."""
-        lookup = {"module": self.catalog.module, "attachment": self.catalog.attachment,
-                  "base_mount": self.catalog.base_mount}
-        total = 0.0
-        for entry in parts:
-            try:
-                price = lookup[entry["kind"]](entry["part"]).price
-            except (KeyError, ValueError):
-                problems.append(f"parts: {entry.get('kind')} {entry.get('part')!r} is not in the catalog copy")
-                return math.nan
-            if price is None:
-                return math.nan
-            total += int(entry["count"]) * price
-        return total
+def parts_price(catalog: Any, parts: list[dict[str, Any]], problems: list[str]) -> float:
+    """The parts list priced from the catalog copy; NaN (and a problem) for a part it lacks, NaN
+    for a part without a price."""
+    lookup = {"module": catalog.module, "attachment": catalog.attachment, "base_mount": catalog.base_mount}
+    total = 0.0
+    for entry in parts:
+        try:
+            price = lookup[entry["kind"]](entry["part"]).price
+        except (KeyError, ValueError):
+            problems.append(f"parts: {entry.get('kind')} {entry.get('part')!r} is not in the catalog copy")
+            return math.nan
+        if price is None:
+            return math.nan
+        total += int(entry["count"]) * price
+    return total
 
 
 def parts_problems(urdf: Path, parts: list[dict[str, Any]], catalog: Any) -> list[str]:

@@ -10,12 +10,14 @@ import math
 from typing import Any
 
 from ..objectives._registry import LIMITS, MEASURES, Derived
-from ._copies import RunCopies
+from ._copies import parts_price
 
 
-def objective_problems(design: dict[str, Any], derived: Derived, run: RunCopies, tolerance: float) -> list[str]:
+def objective_problems(design: dict[str, Any], derived: Derived, limits: tuple[tuple[str, float], ...],
+                       tolerance: float) -> list[str]:
     """Every measure of the registry pareto.json reports for the design, against its value re-derived
-    from the URDF (``Measure.of_urdf``); every limit of the task copy, against the re-derived value."""
+    from the URDF (``Measure.of_urdf``); every limit of the task copy (``limits``: (name, bound)),
+    against the re-derived value."""
     out = []
     for m in MEASURES.values():
         if m.key in ("clearance", "joints") or not isinstance(design.get(m.key), (int, float)):
@@ -26,7 +28,7 @@ def objective_problems(design: dict[str, Any], derived: Derived, run: RunCopies,
             out.append(f"{m.key} {design[m.key]:.9g}{unit} reported, {value:.9g}{unit} from the URDF")
     if derived.joints != design.get("joints", derived.joints):
         out.append(f"joints {design['joints']} reported, the URDF has {derived.joints} revolute joints")
-    for name, bound in run.limits:
+    for name, bound in limits:
         limit = LIMITS[name]
         excess = limit.excess(MEASURES[limit.measure].of_urdf(derived), bound)
         if excess > tolerance:
@@ -34,9 +36,9 @@ def objective_problems(design: dict[str, Any], derived: Derived, run: RunCopies,
     return out
 
 
-def listed_price(run: RunCopies, design: dict[str, Any], problems: list[str]) -> float:
+def listed_price(catalog: Any, design: dict[str, Any], problems: list[str]) -> float:
     """The price of the design's parts list from the run's catalog copy (NaN without a list or prices)."""
     parts = design.get("parts")
-    if parts is None or run.catalog is None:
+    if parts is None or catalog is None:
         return math.nan
-    return run.price(parts, problems)
+    return parts_price(catalog, parts, problems)

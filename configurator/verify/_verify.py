@@ -25,7 +25,6 @@ A check of another kind (a simulator's model of the same URDF) is one more funct
 from __future__ import annotations
 
 import argparse
-import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -33,13 +32,12 @@ from typing import Any, Callable
 
 import numpy as np
 
-from .._errors import ConfiguratorError
-from .._files import PARETO_NAME
 from ..export._check import mjcf_problems
+from ..export._export import read_front
 from ._reference import TOLERANCE, Reference, design_problems, front_problems, read_reference, surface_height, surface_problem
 from ._collide import Environment, UrdfModel
 from ..objectives._registry import Derived
-from ._copies import RunCopies, parts_problems
+from ._copies import parts_problems
 from ._objectives import listed_price, objective_problems
 from ._motion import verify_motion
 
@@ -122,13 +120,12 @@ def verify_design(run_dir: Path, design: dict[str, Any], ref: Reference) -> Desi
         clearance = min([clearance] + [v for v, _ in values])
 
     revolute = sum(1 for j in model.joints[1:] if j.shortname().startswith("JointModelR"))
-    run = RunCopies(ref.task.payload, ref.task.limits, ref.catalog)
     payload = float(ref.task.payload)
     if "parts" in design:
-        problems += parts_problems(urdf, design["parts"], run.catalog)
+        problems += parts_problems(urdf, design["parts"], ref.catalog)
     derived = Derived(e_x, e_tau, float(sum(inertia.mass for inertia in model.inertias)) - payload, revolute,
-                      listed_price(run, design, problems), clearance, worst_error)
-    problems += objective_problems(design, derived, run, TOLERANCE)
+                      listed_price(ref.catalog, design, problems), clearance, worst_error)
+    problems += objective_problems(design, derived, ref.task.limits, TOLERANCE)
     if design["within_rating"] and worst_rating > TOLERANCE:
         problems.append(f"within_rating reported, but |tau| exceeds the URDF effort by {worst_rating:.6g} N m")
     if not design["within_rating"] and worst_rating < -TOLERANCE:
@@ -145,15 +142,7 @@ def verify_run(run_dir: str | Path) -> list[DesignCheck]:
     """Check every design of a run folder's ``pareto.json`` against its URDFs and the run's task
     and catalog copies; a first check with trial -1 holds what concerns the whole run."""
     run_dir = Path(run_dir)
-    path = run_dir / PARETO_NAME
-    try:
-        front = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise ConfiguratorError(f"{path}: no such file (verify needs a run folder written by `configurator solve`)") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise ConfiguratorError(f"{path}: not a pareto.json ({exc})") from None
-    if not isinstance(front, dict) or not isinstance(front.get("designs"), list):
-        raise ConfiguratorError(f"{path}: designs: must be a list of designs")
+    front = read_front(run_dir)
     ref = read_reference(run_dir)
     out = []
     if problems := front_problems(front, ref):
