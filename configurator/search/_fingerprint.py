@@ -41,7 +41,7 @@ NOT_RESULTS = frozenset({"name", "path", "catalog_path", "trials", "seed", "samp
                          "catalog"})  # its own digest, of catalog_content
 #: Task fields added after studies existed: hashed only when not at their default, so a study made
 #: before them (with the default's results) still resumes.
-ADDED_LATER = frozenset({"objectives", "limits"})
+ADDED_LATER = frozenset({"objectives", "limits", "motion"})
 #: Study system attribute holding the fingerprint.
 ATTR_FINGERPRINT = "configurator:fingerprint"
 #: What the task file calls a Task field, for messages.
@@ -108,12 +108,11 @@ def catalog_content(catalog: Catalog | Path) -> Any:
 
 def run_fingerprint(task: Task) -> dict[str, Any]:
     """The fingerprint of a task's run: a digest per task field, the catalog's, and the space version."""
-    # A field added after studies existed, left at its default (an optional table left out: None;
-    # the paper's objectives, no limits), is not in it: such a task keeps the fingerprint it had
-    # before the field existed, and its studies resume.
+    # A field added after studies existed, left at its default (the paper's objectives, no
+    # limits, no [motion]), is not in it: such a task keeps the fingerprint it had before the
+    # field existed, and its studies resume.
     fields = {f.name: _digest(getattr(task, f.name)) for f in dataclasses.fields(task)
-              if f.name not in NOT_RESULTS and not (f.name in ADDED_LATER and getattr(task, f.name) == f.default)
-              and not (f.default is None and getattr(task, f.name) is None)}
+              if f.name not in NOT_RESULTS and not (f.name in ADDED_LATER and getattr(task, f.name) == f.default)}
     return {"task": fields, "catalog": _digest(catalog_content(task.catalog or task.catalog_path)),
             "space": SPACE_VERSION}
 

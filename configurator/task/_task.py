@@ -107,6 +107,7 @@ class Task:
     catalog: Catalog | None = None
     objectives: tuple[str, ...] = DEFAULT_OBJECTIVES
     limits: tuple[tuple[str, float], ...] = ()
+    motion: "Motion | None" = None  #: None leaves the run fingerprint as before (search/_fingerprint.py)
 
     @property
     def bounds(self) -> dict[str, float]:
@@ -118,7 +119,6 @@ class Task:
         """Whether the front is one front across joint counts (``joints`` is an objective);
         else one front per joint count, as the paper's."""
         return "joints" in self.objectives
-    motion: "Motion | None" = None  #: None leaves the run fingerprint as before (search/_fingerprint.py)
 
     def with_overrides(self, **overrides: Any) -> "Task":
         """This task with ``trials``, ``seed``, ``joints`` or ``sampler`` replaced, validated."""
