@@ -21,7 +21,7 @@ from grammar import Grammar, expand_xacro, xacro_document
 from ..evaluation._candidate import build
 from ..objectives._registry import (CATALOG_MEASURES, DEFAULT_OBJECTIVES, LIMITS, MEASURES, Scored, needs_catalog,
                                     parts_of)
-from ._records import TrialRecord, pareto_designs, record_of, records  # noqa: F401 (re-exported)
+from ._records import TrialRecord, pareto_designs, records  # noqa: F401 (re-exported)
 from ..task._task import Task
 from .._files import PARETO_NAME, PLOT_NAME, TRIALS_NAME
 
