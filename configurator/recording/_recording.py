@@ -5,7 +5,7 @@ final front on the ``pareto`` timeline, opening paused on the design a person mo
 study's recording holds the old trials and the new ones; it writes a temporary file and renames
 it into place. The same study gives the same recording: no wall-clock timeline, no start-time
 property, a recording id made from the task and study names. The entities and the layout are
-described in ``_layout``; the opening rule in ``_front``.
+described in ``_layout``; the opening rule in ``results._recommend`` (``_front.opening_design``).
 
 Cost: the per-trial data is gathered in numpy arrays and sent with one ``send_columns`` call per
 entity and batch of :data:`BATCH_TRIALS` trials, not one ``log`` call per entity and trial. What
