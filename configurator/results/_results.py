@@ -67,13 +67,14 @@ def trials_csv(rows: list[TrialRecord]) -> str:
 def _design_files(run_dir: Path, task: Task, grammar: Grammar, record: TrialRecord) -> dict[str, str]:
     from grammar import assembly_instructions
 
+    from ._warnings import target_label
+
     assembly = build(grammar, record.design)
     document = xacro_document(assembly, task.payload)
     stem = f"designs/trial-{record.number}"
     # The posture that reaches each target, for a builder who tries it by hand.
-    postures = {f"target {k} at ({', '.join(f'{v:g}' for v in t.position)}) m":
-                {f"joint_{i}": q for i, q in enumerate(t.q, start=1)}
-                for k, t in enumerate(record.result.targets, start=1)}
+    postures = {target_label(k, t.position): {f"joint_{i}": q for i, q in enumerate(t.q, start=1)}
+                for k, t in enumerate(record.result.targets)}
     files = {f"{stem}.urdf.xacro": document, f"{stem}.urdf": expand_xacro(document),
              f"{stem}.md": assembly_instructions(document, title=f"{task.name}: trial {record.number}",
                                                  postures=postures)}

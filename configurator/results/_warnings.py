@@ -25,7 +25,8 @@ from ..task._task import Task
 from ._records import TrialRecord, pareto_designs
 
 
-def _where(k: int, position: Sequence[float]) -> str:
+def target_label(k: int, position: Sequence[float]) -> str:
+    """How the outputs name target ``k`` (0-based): "target <k + 1> at (x, y, z) m"."""
     return f"target {k + 1} at ({', '.join(f'{v:g}' for v in position)}) m"
 
 
@@ -57,7 +58,7 @@ def task_warnings(task: Task, grammar: Grammar) -> list[str]:
         p = np.asarray(target.position, dtype=float)
         gap = float(np.linalg.norm(p - np.clip(p, lo, hi)))
         if np.isfinite(reach) and gap > reach:  # -inf: the catalog builds no such robot (the search says so)
-            lines.append(f"{_where(k, p)} is {gap:.3g} m from the base box, farther than any robot of the "
+            lines.append(f"{target_label(k, p)} is {gap:.3g} m from the base box, farther than any robot of the "
                          f"catalog with {counts} joints reaches ({reach:.3g} m at most): no design can reach it")
     surface = lowest_surface(task, grammar)
     if surface is not None:
@@ -65,7 +66,7 @@ def task_warnings(task: Task, grammar: Grammar) -> list[str]:
         for k, target in enumerate(task.targets):
             z = float(target.position[2])
             if z < surface:
-                lines.append(f"{_where(k, target.position)} lies below the mounting surface (z = {surface:.3g} m at "
+                lines.append(f"{target_label(k, target.position)} lies below the mounting surface (z = {surface:.3g} m at "
                              f"the lowest, {rule}), where no part but the base mount may go: no design can reach it")
     return lines
 
@@ -81,6 +82,6 @@ def front_warnings(task: Task, rows: Sequence[TrialRecord]) -> list[str]:
         best = min(front, key=lambda r: (r.result.targets[k].error, r.number))
         error = best.result.targets[k].error
         if not error < REACHED:
-            lines.append(f"{_where(k, target.position)}: no design on the front reaches it within {mm}; "
+            lines.append(f"{target_label(k, target.position)}: no design on the front reaches it within {mm}; "
                          f"the least error is {error:.3g} m (trial {best.number})")
     return lines
