@@ -201,11 +201,6 @@ LIMITS: dict[str, Limit] = {lim.name: lim for lim in (
 )}
 
 
-def objective_measures(names: tuple[str, ...]) -> list[Measure]:
-    """The measures of a task's objectives, in its order."""
-    return [MEASURES[n] for n in names]
-
-
 def metric_names(names: tuple[str, ...]) -> list[str]:
     """The study's metric names (optuna-dashboard): ``E_x [m]``, ``E_tau [N m]``, ..."""
     return [MEASURES[n].heading for n in names]
