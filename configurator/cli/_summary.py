@@ -80,7 +80,7 @@ def summary(run: "cf.Run") -> None:
           f"{_length(chosen.worst_error)}), E_tau {r.result.e_tau:.3g} N m")
     by_number = {t.number: t for t in trials}
     extra = [MEASURES[n] for n in run.task.objectives if n not in ("position_error", "torque", "joints")]
-    currency = _currency(run.path / PARETO_NAME)
+    currency = run.task.catalog.currency or ""  # what pareto.json states, from the same catalog
     units = {m.name: currency if m.name == "price" else m.unit for m in extra}
     if extra:
         print("  also:         " + ", ".join(f"{m.label} {r.value(m.name):.4g}{' ' + units[m.name] if units[m.name] else ''}"
@@ -114,16 +114,6 @@ def summary(run: "cf.Run") -> None:
     print(f"  configurator verify {shlex.quote(here)}   re-derive the front from the URDFs (pinocchio, coal)")
     print(f"  configurator report {shlex.quote(here)}   write the outputs again from the study")
     print(f"  {shown_path(run.path / PLOT_NAME)} is the front per joint count, {shown_path(run.path / PARETO_NAME)} every design")
-
-
-def _currency(pareto: Path) -> str:
-    """The catalog's currency as pareto.json states it ("" without one)."""
-    import json
-
-    try:
-        return str(json.loads(pareto.read_text()).get("currency", ""))
-    except (OSError, ValueError):
-        return ""
 
 
 def task_warnings(task: "cf.Task") -> list[str]:
