@@ -127,9 +127,10 @@ class Run:
     def recommended(self) -> FrontDesign | None:
         """The design to build first, on which the recording opens; None when nothing is feasible.
 
-        Of the designs non-dominated across joint counts, the least E_tau among those that reach
-        every target within :data:`~configurator.REACHED` (each target's own error), else the
-        least E_x (``pareto.json``'s ``recommended`` says why, in words).
+        Of the designs non-dominated across joint counts, the least E_tau (with ``[objectives]``:
+        the task's first objective other than E_x) among those that reach every target within
+        :data:`~configurator.REACHED` (each target's own error), else the least E_x
+        (``results._recommend``; ``pareto.json``'s ``recommended`` says why, in words).
         """
         from .results._recommend import recommend
 
