@@ -9,7 +9,8 @@ from ..objectives._registry import MEASURES, Measure
 from ..results._recommend import rule, targets_reached
 from ..results._records import TrialRecord
 from ..task._task import Task
-from ._front import opening_design, reaches_every_target
+from ..results._recommend import reaches_every_target
+from ._front import opening_design
 from ._scene import PARETO_TIMELINE, TIMELINE
 
 #: The opening design's rule: the recommendation's (``results._recommend.rule``), for the paper's two.

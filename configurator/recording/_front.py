@@ -1,8 +1,9 @@
 """The front as the recording shows it: the final front, the design it opens on, the plot window
 and the running front of the ``trial`` timeline.
 
-The final front is ``pareto.json``'s overall front (``results.pareto_designs``: feasible designs,
-each design once, non-dominated across joint counts), in order of E_x (then E_tau, then trial).
+The final front (``results._recommend.final_front``) is ``pareto.json``'s overall front
+(``results.pareto_designs``: feasible designs, each design once, non-dominated across joint
+counts), in order of E_x (then the task's objectives, then trial).
 
 **The opening design** (:func:`opening_design`) is the recommended design of
 :mod:`configurator.results._recommend` (one rule for pareto.json, ``Run.recommended()``, the
@@ -16,7 +17,7 @@ from typing import NamedTuple, Sequence
 import numpy as np
 
 from ..results._pareto import hypervolume, non_dominated
-from ..results._recommend import choose, final_front, reaches_every_target  # noqa: F401 (read from here)
+from ..results._recommend import choose
 from ..results._records import TrialRecord
 
 #: Margin around the front in the plot, as a fraction of its extent per axis.

@@ -33,17 +33,16 @@ from ..results._records import TrialRecord, records
 from ..task._task import Task
 from .._files import RECORDING_NAME
 from . import _layout as L
-from ..results._recommend import rule
+from ..results._recommend import final_front, rule
 from ._documents import candidate_summary, run_summary
 from ._static import SURFACE_NAME, log_static, surface_at_base, surface_extent
-from ._front import LABEL_OFFSET, RunningFront, Window, final_front, opening_design, reference_point, staircase
+from ._front import LABEL_OFFSET, RunningFront, Window, opening_design, reference_point, staircase
 from ._motion import has_motion, log_motion
 from ._spawn import spawn_or_warn
 from ._scene import (
     CURRENT_UI, FRONT_UI, GOAL_UI, LINE_UI, MARK_UI, POINT_UI, PARETO_TIMELINE, TIMELINE, _BASE_PACKED, _BOX_FILL,
     _FRONT_PACKED, _JOINT_PACKED, _MISSED_PACKED, _OVERLAP_PACKED, _SURFACE_PACKED, _TARGET_PACKED, HIDDEN_SCALE, Geometry,
     MeshScene, _Derived, _Rows, colliding_parts,
-    quaternions_xyzw,  # noqa: F401 (read from here by the tests)
 )
 
 APPLICATION_ID = "configurator"

@@ -18,6 +18,7 @@ from configurator.evaluation._candidate import build, evaluate_design
 from configurator.evaluation._design import Design
 from configurator.recording import _layout as L
 from configurator.recording import _recording as R
+from configurator.recording._scene import quaternions_xyzw
 from configurator.search._search import ATTR_DESIGN, ATTR_RESULT
 from rrdkit import brute_front, one, read_rows
 
@@ -169,7 +170,7 @@ def test_quaternions_match_rotations() -> None:
     R_ *= np.sign(np.linalg.det(R_))[:, None, None]
     quarter = np.array([[[0, -1, 0], [1, 0, 0], [0, 0, 1]], [[1, 0, 0], [0, -1, 0], [0, 0, -1]], np.eye(3)], dtype=float)
     rotations = np.concatenate([R_, quarter])
-    x, y, z, w = R.quaternions_xyzw(rotations).T
+    x, y, z, w = quaternions_xyzw(rotations).T
     back = np.stack([
         np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
         np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),

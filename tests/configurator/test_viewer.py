@@ -106,7 +106,8 @@ def test_blueprint_comes_to_rest_on_the_opening_design(setup: dict) -> None:
     assert one(rows, L.INSTRUCTIONS, last)["TextDocument:text"][0].startswith("**The opening design**")
 
 def test_one_view_per_posture_framed_on_the_arm(setup: dict) -> None:
-    from configurator.recording._front import final_front, opening_design
+    from configurator.recording._front import opening_design
+    from configurator.results._recommend import final_front
     from configurator.results._results import records
 
     task = setup["task"]
