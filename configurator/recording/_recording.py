@@ -5,7 +5,7 @@ final front on the ``pareto`` timeline, opening paused on the design a person mo
 study's recording holds the old trials and the new ones; it writes a temporary file and renames
 it into place. The same study gives the same recording: no wall-clock timeline, no start-time
 property, a recording id made from the task and study names. The entities and the layout are
-described in ``_layout``; the opening rule in ``_front``.
+described in ``_layout``; the opening rule in ``results._recommend`` (``_front.opening_design``).
 
 Cost: the per-trial data is gathered in numpy arrays and sent with one ``send_columns`` call per
 entity and batch of :data:`BATCH_TRIALS` trials, not one ``log`` call per entity and trial. What
@@ -33,17 +33,16 @@ from ..results._records import TrialRecord, records
 from ..task._task import Task
 from .._files import RECORDING_NAME
 from . import _layout as L
-from ..results._recommend import rule
+from ..results._recommend import final_front, rule
 from ._documents import candidate_summary, run_summary
 from ._static import SURFACE_NAME, log_static, surface_at_base, surface_extent
-from ._front import LABEL_OFFSET, RunningFront, Window, final_front, opening_design, reference_point, staircase
+from ._front import LABEL_OFFSET, RunningFront, Window, opening_design, reference_point, staircase
 from ._motion import has_motion, log_motion
 from ._spawn import spawn_or_warn
 from ._scene import (
     CURRENT_UI, FRONT_UI, GOAL_UI, LINE_UI, MARK_UI, POINT_UI, PARETO_TIMELINE, TIMELINE, _BASE_PACKED, _BOX_FILL,
     _FRONT_PACKED, _JOINT_PACKED, _MISSED_PACKED, _OVERLAP_PACKED, _SURFACE_PACKED, _TARGET_PACKED, HIDDEN_SCALE, Geometry,
     MeshScene, _Derived, _Rows, colliding_parts,
-    quaternions_xyzw,  # noqa: F401 (read from here by the tests)
 )
 
 APPLICATION_ID = "configurator"
