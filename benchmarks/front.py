@@ -24,12 +24,17 @@ made from scratch, never merged into old ones, by
 the non-dominated union of ``--reference-runs`` runs of ``--reference-trials`` trials of every
 refined search (``tpe``, ``nsga2-refine``, ``random-refine``; seeds 1000, 1001, ...). Each file
 is stamped with the commit (``git rev-parse HEAD``, whether the tree was clean), the last commit
-that touched the evaluation code (``EVALUATION_PATHS`` and the task file), and the results of a
-few designs of the front (``CHECK_DESIGNS``). Loading a reference evaluates those designs again:
-a result off by more than 1e-6 relative, or another evaluation commit, refuses the reference with
-one line saying to rebuild it (uncommitted changes to the evaluation code are caught by the check
-designs alone). The search code is not in the stamp on purpose: the reference
-must stay fixed while the search changes, so that the target does not move with the new search.
+that touched the evaluation code (``EVALUATION_PATHS`` and the task file; both informational,
+printed when the reference is loaded) and the results of ``CHECK_DESIGNS`` designs of the front
+(spread along it, each joint count of the front among them): E_x, E_tau, the overlap violation
+and each target's position error and joint torques. The check designs decide whether a
+reference is stale: loading evaluates them again, and any stored number off by more than 1e-6
+relative refuses the reference with one line naming the design and the number and saying to
+rebuild it. A commit that touches the evaluation code without changing its numbers (a
+refactoring, a new objective that leaves the old ones as they were) keeps the references; one
+that changes a result is caught, also before it is committed. The search code is not in the
+check on purpose: the reference must stay fixed while the search changes, so that the target
+does not move with the new search.
 
     python benchmarks/front.py [--quick] [--trials 300,1000] [--cpu 30] [--seeds 10,11,12] [--out runs/front]
     python benchmarks/front.py --reuse --rerun tpe   # the default's runs again, the others read back
@@ -53,7 +58,6 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 import argparse
 import json
-import math
 import shutil
 import statistics
 import subprocess
@@ -73,12 +77,14 @@ REFERENCE_DIR = ROOT / "benchmarks" / "front_reference"
 #: The reference front's runs: the refined searches, on seeds of their own.
 REFERENCE_SAMPLERS = ("tpe", "nsga2-refine", "random-refine")
 REFERENCE_SEEDS = 1000
-#: What a trial's numbers depend on, besides the task file (git paths from the repository root).
+#: What a trial's numbers depend on, besides the task file (git paths from the repository root):
+#: the stamp records their last commit (informational; the check designs decide staleness).
 EVALUATION_PATHS = ("grammar", "catalogs", "configurator/evaluation", "configurator/kinematics", "configurator/task")
-#: Designs of the front whose results the stamp keeps (evenly spread along the front), and how
-#: far their results may move (compiled code differs in the last digits across hosts) [-].
-CHECK_DESIGNS = 5
-CHECK_RTOL = 1e-6
+#: Designs of the front whose results the stamp keeps (spread along the front, each joint count
+#: among them). How far a number may move is the resume check's (configurator/search/_reference:
+#: 1e-6 relative plus 1e-9 in the number's unit; compiled code differs in the last digits across
+#: hosts), so that one rule says when an evaluation changed.
+CHECK_DESIGNS = 12
 
 
 class StaleReference(Exception):
@@ -112,8 +118,9 @@ def stamp(name: str) -> dict:
             "evaluation_clean": dirty_evaluation == "" if dirty_evaluation is not None else None}
 
 
-def check_results(name: str, designs: list[dict]) -> list[list[float]]:
-    """(E_x [m], E_tau [N m], overlap violation [m]) of each design, evaluated by the current code."""
+def check_results(name: str, designs: list[dict]) -> list[dict]:
+    """Each design's numbers as the current code evaluates them: E_x [m], E_tau [N m], overlap
+    violation [m], and per target the position error [m] and joint torques [N m]."""
     from grammar import Grammar
 
     task = _task(name)
@@ -121,8 +128,34 @@ def check_results(name: str, designs: list[dict]) -> list[list[float]]:
     out = []
     for data in designs:
         r = cf.evaluate_design(grammar, task, cf.Design.from_json(data))
-        out.append([r.e_x, r.e_tau, r.violation])
+        out.append({"e_x": r.e_x, "e_tau": r.e_tau, "violation": r.violation,
+                    "targets": [{"error": t.error, "torque": list(t.torque)} for t in r.targets]})
     return out
+
+
+def check_designs(front: list[list]) -> list[dict]:
+    """``CHECK_DESIGNS`` designs of ``front`` ([E_x, E_tau, design] sorted by E_x): for each joint
+    count the design in the middle of its part of the front, then the rest evenly spread along it."""
+    by_joints: dict[int, list[int]] = {}
+    for k, (_, _, d) in enumerate(front):
+        by_joints.setdefault(cf.Design.from_json(d).joints, []).append(k)
+    picks = {ks[len(ks) // 2] for ks in by_joints.values()}
+    spread = [round(k * (len(front) - 1) / max(1, CHECK_DESIGNS - 1)) for k in range(CHECK_DESIGNS)]
+    for k in sorted(spread, key=lambda k: min((abs(k - p) for p in picks), default=0), reverse=True):
+        if len(picks) >= min(CHECK_DESIGNS, len(front)):
+            break
+        picks.add(k)
+    for k in range(len(front)):  # a front with clusters of repeated picks: fill in order
+        if len(picks) >= min(CHECK_DESIGNS, len(front)):
+            break
+        picks.add(k)
+    return [front[k][2] for k in sorted(picks)]
+
+
+def _describe(design: dict) -> str:
+    d = cf.Design.from_json(design)
+    base = ", ".join(f"{v:.4f}" for v in d.base_xyz)
+    return f"{d.joints} joints, links {'/'.join(d.derivation.links)}, base ({base}) m"
 
 
 def reference_point(name: str, front: list[tuple[float, float]]) -> tuple[float, float]:
@@ -138,8 +171,7 @@ def write_reference(name: str, points: list[tuple[float, float, dict]], runs: li
                     (points[i] for i in cf.non_dominated([(x, t) for x, t, _ in points]))})
     front = [json.loads(p) for p in front]
     front.sort(key=lambda p: (p[0], p[1]))
-    picks = sorted({round(k * (len(front) - 1) / max(1, CHECK_DESIGNS - 1)) for k in range(CHECK_DESIGNS)})
-    designs = [front[k][2] for k in picks]
+    designs = check_designs(front)
     head = {"task": name, "joints": TASKS[name], **stamp(name), "runs": runs,
             "check": [{"design": d, "result": r} for d, r in zip(designs, check_results(name, designs))]}
     lines = [f" {json.dumps(k)}: {json.dumps(v)}" for k, v in head.items()]  # one key a line, one point a line
@@ -150,23 +182,33 @@ def write_reference(name: str, points: list[tuple[float, float, dict]], runs: li
     return path
 
 
-def load_reference(name: str, folder: Path = REFERENCE_DIR) -> list[tuple[float, float]]:
-    """The stored front's (E_x, E_tau) points once its stamp holds; raises StaleReference if not."""
+def load_reference(name: str, folder: Path = REFERENCE_DIR, say=print) -> list[tuple[float, float]]:
+    """The stored front's (E_x, E_tau) points once its check designs evaluate as stored (within
+    the resume check's tolerance); raises StaleReference naming the design and the number if not.
+    ``say`` gets one line of where the reference comes from."""
+    from configurator.search._reference import first_difference
+
     path = folder / f"{name}.json"
     rebuild = f"rebuild it: python benchmarks/front.py --build-reference --tasks {name}"
     if not path.exists():
         raise StaleReference(f"{path}: no reference front for {name}; {rebuild}")
     data = json.loads(path.read_text())
+    checks = data.get("check") or []
+    if not checks or not all(isinstance(c, dict) and isinstance(c.get("result"), dict) for c in checks):
+        raise StaleReference(f"{path}: no check designs with their results (an older format); {rebuild}")
+    again = check_results(name, [c["design"] for c in checks])
+    for k, (c, new) in enumerate(zip(checks, again)):
+        moved = first_difference(c["result"], new, "result")
+        if moved is not None:
+            raise StaleReference(f"{path}: check design {k + 1} of {len(checks)} ({_describe(c['design'])}) "
+                                 f"evaluates differently: {moved}; {rebuild}")
+    commit, evaluation = (str(data.get(k))[:10] for k in ("commit", "evaluation_commit"))
     now = evaluation_commit(name)
-    if now is not None and data.get("evaluation_commit") != now:
-        raise StaleReference(f"{path}: made with the evaluation code of {str(data.get('evaluation_commit'))[:10]}, "
-                             f"now {now[:10]}; {rebuild}")
-    stored = [c["result"] for c in data["check"]]
-    again = check_results(name, [c["design"] for c in data["check"]])
-    for old, new in zip(stored, again):
-        if any(not math.isclose(a, b, rel_tol=CHECK_RTOL, abs_tol=1e-12) for a, b in zip(old, new)):
-            raise StaleReference(f"{path}: a check design evaluates to {new[:2]}, stored {old[:2]} "
-                                 f"(beyond {CHECK_RTOL:g} relative); {rebuild}")
+    later = "" if now is None or now == data.get("evaluation_commit") else \
+        f"; the evaluation code changed since (now {now[:10]}), its numbers did not"
+    say(f"reference {name}: {len(data['front'])} points, made at {commit}"
+        f"{'' if data.get('clean') else ' (uncommitted changes)'}, evaluation code of {evaluation}; "
+        f"{len(checks)} check designs agree{later}")
     return [(x, t) for x, t, _ in data["front"]]
 
 
@@ -187,7 +229,7 @@ def build_reference(tasks: tuple[str, ...], trials: int, runs: int, out: Path, f
             raise StaleReference(f"{name}: no feasible design in its reference runs; give them more trials "
                                  "(--reference-trials)")
         path = write_reference(name, points, made, folder)
-        front = load_reference(name, folder)
+        front = load_reference(name, folder, say)
         ref = reference_point(name, front)
         say(f"{path}: {len(front)} points, reference point ({ref[0]:.4g} m, {ref[1]:.4g} N m)")
 

@@ -35,6 +35,8 @@ def _git(*args: str) -> str:
 
 
 def test_the_reference_is_stamped_with_the_commit_and_its_check_designs(front, built: Path) -> None:
+    import configurator as cf
+
     data = json.loads(built.read_text())
     assert data["commit"] == _git("rev-parse", "HEAD")
     assert data["clean"] == (_git("status", "--porcelain") == "")
@@ -45,11 +47,40 @@ def test_the_reference_is_stamped_with_the_commit_and_its_check_designs(front, b
     # The front is non-dominated, and its check designs are front designs with their own numbers.
     points = [(x, t) for x, t, _ in data["front"]]
     assert all(not (a[0] <= b[0] and a[1] <= b[1] and a != b) for a in points for b in points)
-    assert 1 <= len(data["check"]) <= front.CHECK_DESIGNS
+    assert len(data["check"]) == min(front.CHECK_DESIGNS, len(points))
     designs = {json.dumps(d, sort_keys=True): (x, t) for x, t, d in data["front"]}
+    targets = len(cf.load_task(ROOT / "examples" / "lighting.toml").targets)
     for c in data["check"]:
-        assert tuple(c["result"][:2]) == pytest.approx(designs[json.dumps(c["design"], sort_keys=True)], rel=1e-12)
-    assert front.load_reference("lighting", built.parent) == points
+        r = c["result"]
+        assert (r["e_x"], r["e_tau"]) == pytest.approx(designs[json.dumps(c["design"], sort_keys=True)], rel=1e-12)
+        assert r["violation"] == 0.0 and len(r["targets"]) == targets
+        assert all(len(t["torque"]) == len(c["design"]["links"]) for t in r["targets"])
+        # E_x is the sum of the per-target errors (to the objective's 1e-9 resolution).
+        assert r["e_x"] == pytest.approx(sum(t["error"] for t in r["targets"]), abs=1e-9)
+    said: list[str] = []
+    assert front.load_reference("lighting", built.parent, said.append) == points
+    assert said == [f"reference lighting: {len(points)} points, made at {data['commit'][:10]}"
+                    f"{'' if data['clean'] else ' (uncommitted changes)'}, evaluation code of "
+                    f"{data['evaluation_commit'][:10]}; {len(data['check'])} check designs agree"]
+
+
+def _design(joints: int, k: int) -> dict:
+    return {"base": "b", "links": ["l"] * joints, "lengths": [None] * joints, "base_xyz": [0.0, 0.0, k * 1e-3]}
+
+
+def test_the_check_designs_spread_along_the_front_with_each_joint_count(front) -> None:
+    # 30 points sorted by E_x: 3 joints, then 5 of 2 joints at the low-torque end.
+    line = [[0.1 + k * 0.01, 5.0 - k * 0.1, _design(3 if k < 25 else 2, k)] for k in range(30)]
+    picked = [line.index(next(p for p in line if p[2] == d)) for d in front.check_designs(line)]
+    assert len(set(picked)) == front.CHECK_DESIGNS == 12
+    assert {line[k][2]["links"].__len__() for k in picked} == {2, 3}
+    assert picked[0] == 0 and picked[-1] == 29  # both ends of the front
+    assert max(b - a for a, b in zip(picked, picked[1:])) <= 5  # no stretch of the front left out
+    # A lone 1-joint design in the middle is checked even though the even spread would skip it.
+    line[13][2] = _design(1, 13)
+    assert 13 in [line.index(next(p for p in line if p[2] == d)) for d in front.check_designs(line)]
+    short = line[:7]  # fewer points than check designs: all of them
+    assert front.check_designs(short) == [p[2] for p in short]
 
 
 def _doctored(built: Path, tmp_path: Path, change) -> Path:
@@ -59,26 +90,65 @@ def _doctored(built: Path, tmp_path: Path, change) -> Path:
     return tmp_path
 
 
-def test_a_check_result_off_beyond_the_tolerance_refuses_the_reference(front, built: Path, tmp_path: Path) -> None:
+def _rebuild() -> str:
+    return "; rebuild it: python benchmarks/front.py --build-reference --tasks lighting"
+
+
+def test_a_stored_number_off_beyond_the_tolerance_refuses_the_reference(front, built: Path, tmp_path: Path) -> None:
+    data = json.loads(built.read_text())
+    # The check design with the largest torque at its last target, and that joint.
+    k = max(range(len(data["check"])), key=lambda k: max(map(abs, data["check"][k]["result"]["targets"][-1]["torque"])))
+    torque = data["check"][k]["result"]["targets"][-1]["torque"]
+    j = max(range(len(torque)), key=lambda j: abs(torque[j]))
+    target = len(data["check"][k]["result"]["targets"]) - 1
+
     def off(factor: float):
         def change(data: dict) -> None:
-            result = max((c["result"] for c in data["check"]), key=lambda r: r[1])  # E_tau > 0
-            result[1] *= factor
+            data["check"][k]["result"]["targets"][-1]["torque"][j] *= factor
         return change
 
     # Within 1e-6 relative (compiled code's last digits): accepted.
-    assert front.load_reference("lighting", _doctored(built, tmp_path, off(1 + 1e-8)))
-    with pytest.raises(front.StaleReference, match="rebuild it: python benchmarks/front.py --build-reference") as e:
-        front.load_reference("lighting", _doctored(built, tmp_path, off(1 + 1e-5)))
-    assert "\n" not in str(e.value)
+    assert front.load_reference("lighting", _doctored(built, tmp_path, off(1 + 1e-8)), lambda _: None)
+    with pytest.raises(front.StaleReference) as e:
+        front.load_reference("lighting", _doctored(built, tmp_path, off(1 + 1e-5)), lambda _: None)
+    design = data["check"][k]["design"]
+    base = ", ".join(f"{v:.4f}" for v in design["base_xyz"])
+    assert str(e.value) == (f"{tmp_path / 'lighting.json'}: check design {k + 1} of {len(data['check'])} "
+                            f"(3 joints, links {'/'.join(design['links'])}, base ({base}) m) evaluates differently: "
+                            f"result.targets[{target}].torque[{j}] was {torque[j] * (1 + 1e-5):.10g}, "
+                            f"now {torque[j]:.10g}" + _rebuild())
+    with pytest.raises(front.StaleReference, match="no check designs with their results"):  # the old format
+        front.load_reference("lighting", _doctored(built, tmp_path, lambda d: d.update(
+            check=[{"design": c["design"], "result": [c["result"]["e_x"], c["result"]["e_tau"], 0.0]}
+                   for c in d["check"]])), lambda _: None)
 
 
-def test_another_evaluation_commit_refuses_the_reference(front, built: Path, tmp_path: Path) -> None:
-    def older(data: dict) -> None:
-        data["evaluation_commit"] = _git("rev-list", "--max-parents=0", "HEAD").splitlines()[0]
+def test_a_changed_evaluation_refuses_the_reference(front, built: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from configurator.evaluation import _candidate
 
-    with pytest.raises(front.StaleReference, match="made with the evaluation code of .*rebuild it"):
-        front.load_reference("lighting", _doctored(built, tmp_path, older))
+    data = json.loads(built.read_text())
+    # The objectives kept to 1 mm / 1 mN m instead of 1e-9: the code computes other numbers now.
+    monkeypatch.setattr(_candidate, "OBJECTIVE_RESOLUTION", 1e-3)
+    # The first check design and objective (in the order the keys sort: e_tau, e_x) that the
+    # rounding moves beyond 1e-6 relative, by hand.
+    k, key, old = next((k, key, c["result"][key]) for k, c in enumerate(data["check"]) for key in ("e_tau", "e_x")
+                       if abs(round(c["result"][key], 3) - c["result"][key]) > 1e-6 * c["result"][key] + 1e-9)
+    with pytest.raises(front.StaleReference) as e:
+        front.load_reference("lighting", built.parent, lambda _: None)
+    assert f"check design {k + 1} of {len(data['check'])} (3 joints, " in str(e.value)
+    assert str(e.value).endswith(f"evaluates differently: result.{key} was {old:.10g}, now {round(old, 3):.10g}"
+                                 + _rebuild())
+
+
+def test_another_evaluation_commit_alone_keeps_the_reference(front, built: Path, tmp_path: Path) -> None:
+    first = _git("rev-list", "--max-parents=0", "HEAD").splitlines()[0]
+    said: list[str] = []
+    points = front.load_reference("lighting", _doctored(built, tmp_path, lambda d: d.update(evaluation_commit=first)),
+                                  said.append)
+    assert points == [(x, t) for x, t, _ in json.loads(built.read_text())["front"]]
+    now = _git("log", "-1", "--format=%H", "--", *front.EVALUATION_PATHS, "examples/lighting.toml")
+    assert said[0].endswith(f"evaluation code of {first[:10]}; {len(json.loads(built.read_text())['check'])} check "
+                            f"designs agree; the evaluation code changed since (now {now[:10]}), its numbers did not")
     with pytest.raises(front.StaleReference, match="no reference front for monitor"):
         front.load_reference("monitor", tmp_path)
 
