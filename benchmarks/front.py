@@ -110,8 +110,9 @@ def evaluation_commit(name: str) -> str | None:
 
 
 def stamp(name: str) -> dict:
-    """Where a reference comes from: the commit, whether the tree (and the evaluation code) was clean."""
-    dirty = _git("status", "--porcelain")
+    """Where a reference comes from: the commit, whether the tree (and the evaluation code) was
+    clean. The reference files themselves do not count: a build writes them one task after another."""
+    dirty = _git("status", "--porcelain", "--", ".", f":(exclude){REFERENCE_DIR.relative_to(ROOT).as_posix()}")
     dirty_evaluation = _git("status", "--porcelain", "--", *EVALUATION_PATHS, f"examples/{name}.toml")
     return {"commit": _git("rev-parse", "HEAD"), "clean": dirty == "" if dirty is not None else None,
             "evaluation_commit": evaluation_commit(name),

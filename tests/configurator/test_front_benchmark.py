@@ -39,7 +39,8 @@ def test_the_reference_is_stamped_with_the_commit_and_its_check_designs(front, b
 
     data = json.loads(built.read_text())
     assert data["commit"] == _git("rev-parse", "HEAD")
-    assert data["clean"] == (_git("status", "--porcelain") == "")
+    # The reference files do not count: a build writes them one task after another.
+    assert data["clean"] == (_git("status", "--porcelain", "--", ".", ":(exclude)benchmarks/front_reference") == "")
     assert data["evaluation_commit"] == _git("log", "-1", "--format=%H", "--", *front.EVALUATION_PATHS,
                                               "examples/lighting.toml")
     assert [r["sampler"] for r in data["runs"]] == list(front.REFERENCE_SAMPLERS)
