@@ -81,10 +81,11 @@ REFERENCE_SEEDS = 1000
 #: the stamp records their last commit (informational; the check designs decide staleness).
 EVALUATION_PATHS = ("grammar", "catalogs", "configurator/evaluation", "configurator/kinematics", "configurator/task")
 #: Designs of the front whose results the stamp keeps (spread along the front, each joint count
-#: among them). How far a number may move is the resume check's (configurator/search/_reference:
-#: 1e-6 relative plus 1e-9 in the number's unit; compiled code differs in the last digits across
-#: hosts), so that one rule says when an evaluation changed.
+#: among them), and how far a stored number may move: relative [-] plus a floor in the number's
+#: unit (m, N m); compiled code differs in the last digits across hosts. The values of the resume
+#: check (configurator/search/_reference.py), which benchmarks may not import (public API only).
 CHECK_DESIGNS = 12
+CHECK_RELATIVE, CHECK_ABSOLUTE = 1e-6, 1e-9
 
 
 class StaleReference(Exception):
@@ -153,6 +154,28 @@ def check_designs(front: list[list]) -> list[dict]:
     return [front[k][2] for k in sorted(picks)]
 
 
+def first_difference(old, new, path: str) -> str | None:
+    """Where two check results (dicts, lists, numbers) first differ beyond CHECK_RELATIVE plus
+    CHECK_ABSOLUTE (keys in sorted order), said in words; None when they agree."""
+    if isinstance(old, dict) and isinstance(new, dict):
+        for key in sorted(set(old) | set(new)):
+            if key not in old or key not in new:
+                return f"{path}.{key} is {'missing' if key not in new else 'new'}"
+            moved = first_difference(old[key], new[key], f"{path}.{key}")
+            if moved is not None:
+                return moved
+        return None
+    if isinstance(old, list) and isinstance(new, list):
+        if len(old) != len(new):
+            return f"{path} had {len(old)} entries, now {len(new)}"
+        return next((m for k, (a, b) in enumerate(zip(old, new)) if (m := first_difference(a, b, f"{path}[{k}]"))),
+                    None)
+    numbers = all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in (old, new))
+    if numbers and abs(old - new) <= CHECK_RELATIVE * max(abs(old), abs(new)) + CHECK_ABSOLUTE:
+        return None
+    return f"{path} was {old:.10g}, now {new:.10g}" if numbers else f"{path} was {old!r}, now {new!r}"
+
+
 def _describe(design: dict) -> str:
     d = cf.Design.from_json(design)
     base = ", ".join(f"{v:.4f}" for v in d.base_xyz)
@@ -187,8 +210,6 @@ def load_reference(name: str, folder: Path = REFERENCE_DIR, say=print) -> list[t
     """The stored front's (E_x, E_tau) points once its check designs evaluate as stored (within
     the resume check's tolerance); raises StaleReference naming the design and the number if not.
     ``say`` gets one line of where the reference comes from."""
-    from configurator.search._reference import first_difference
-
     path = folder / f"{name}.json"
     rebuild = f"rebuild it: python benchmarks/front.py --build-reference --tasks {name}"
     if not path.exists():

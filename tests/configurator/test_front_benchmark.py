@@ -124,6 +124,19 @@ def test_a_stored_number_off_beyond_the_tolerance_refuses_the_reference(front, b
                    for c in d["check"]])), lambda _: None)
 
 
+def test_the_comparison_of_two_check_results(front) -> None:
+    old = {"e_x": 0.25, "e_tau": 0.0, "targets": [{"error": 1e-3, "torque": [2.0, -0.0]}]}
+    assert front.first_difference(old, old, "result") is None
+    # 1e-6 relative plus 1e-9 (the resume check's numbers): 2.0 may move by 2.000001e-6.
+    near = {**old, "e_tau": 5e-10, "targets": [{"error": 1e-3, "torque": [2.0 + 1.9e-6, 0.0]}]}
+    assert front.first_difference(old, near, "result") is None
+    far = {**old, "targets": [{"error": 1e-3, "torque": [2.0 + 2.1e-6, 0.0]}]}
+    assert front.first_difference(old, far, "result") == "result.targets[0].torque[0] was 2, now 2.0000021"
+    assert front.first_difference(old, {**old, "e_tau": 2e-9}, "result") == "result.e_tau was 0, now 2e-09"
+    assert front.first_difference(old, {**old, "targets": []}, "result") == "result.targets had 1 entries, now 0"
+    assert front.first_difference(old, {"e_x": 0.25, "targets": old["targets"]}, "r") == "r.e_tau is missing"
+
+
 def test_a_changed_evaluation_refuses_the_reference(front, built: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     from configurator.evaluation import _candidate
 
