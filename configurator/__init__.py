@@ -44,7 +44,7 @@ _PUBLIC = {
     "open_run": "._run",
     "Run": "._run",
     "FrontDesign": "._run",
-    "TrialRecord": ".results._results",
+    "TrialRecord": ".results._records",
     "SAMPLERS": ".task._task",
     # Pareto sets
     "non_dominated": ".results._pareto",

@@ -154,16 +154,17 @@ class Run:
 
         grammar = Grammar(self.task.catalog)
         study = self.study
+        rows = self.trials()  # decoded once for every output
         # A failing write (read-only, disk full) is results._swap's OutputError: one line, the study untouched.
         with output_set(self.path) as folder:
-            front = write_outputs(folder, self.task, grammar, study)
+            front = write_outputs(folder, self.task, grammar, study, rows)
             from .export._export import write_front_mjcf  # every front design's MJCF too (ms each)
             write_front_mjcf(folder, self.task, grammar, front)
             write_task_copy(folder, self.task, self.storage)
             if recording:
                 from .recording._recording import record_run
 
-                record_run(folder, self.task, grammar, study)
+                record_run(folder, self.task, grammar, study, rows=rows)
 
 
 def open_run(run_dir: str | Path, task: Task | None = None, storage: str | None = None) -> Run:

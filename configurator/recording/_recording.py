@@ -276,8 +276,10 @@ def framed_points(task: Task, grammar: Grammar, record: TrialRecord | None) -> n
     return np.vstack(points)
 
 
-def record_run(run_dir: Path, task: Task, grammar: Grammar, study: optuna.Study, spawn: bool = False) -> Path:
-    """Write ``run_dir/candidates.rrd`` from every finished trial of ``study``; returns its path.
+def record_run(run_dir: Path, task: Task, grammar: Grammar, study: optuna.Study, spawn: bool = False,
+               rows: Sequence[TrialRecord] | None = None) -> Path:
+    """Write ``run_dir/candidates.rrd`` from every finished trial of ``study`` (``rows``: its
+    records, when the caller has read them already); returns its path.
 
     With ``spawn`` the recording also streams to a native Rerun viewer (started if none listens
     on the default port).
@@ -286,7 +288,7 @@ def record_run(run_dir: Path, task: Task, grammar: Grammar, study: optuna.Study,
     run_dir.mkdir(parents=True, exist_ok=True)
     path = run_dir / RECORDING_NAME
     tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    rows = records(study, task.within_rating, task.objectives)
+    rows = records(study, task.within_rating, task.objectives) if rows is None else rows
     front = final_front(rows)
     opening = opening_design(front)
     window = Window.around([(r.result.e_x, r.result.e_tau) for r in front])

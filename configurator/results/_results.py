@@ -152,11 +152,13 @@ def _environment_json(task: Task) -> dict[str, Any]:
                            "rotation": np.asarray(o.T_world_box[:3, :3], float).tolist()} for o in env.obstacles]}
 
 
-def write_outputs(run_dir: Path, task: Task, grammar: Grammar, study: optuna.Study) -> dict[str, Any]:
-    """Write every output of a run from its study; returns the pareto.json content."""
+def write_outputs(run_dir: Path, task: Task, grammar: Grammar, study: optuna.Study,
+                  rows: list[TrialRecord] | None = None) -> dict[str, Any]:
+    """Write every output of a run from its study (``rows``: its records, when the caller has
+    read them already); returns the pareto.json content."""
     from ._plot import pareto_plot
 
-    rows = records(study, task.within_rating, task.objectives)
+    rows = records(study, task.within_rating, task.objectives) if rows is None else rows
     run_dir.mkdir(parents=True, exist_ok=True)
     write_atomic(run_dir / TRIALS_NAME, trials_csv(rows))
     front = pareto_json(run_dir, task, grammar, rows)
