@@ -82,9 +82,14 @@ def _digest(value: Any) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
+#: Keys of a catalog's tables that change no trial's result.
+_NOT_RESULTS_OF_A_PART = frozenset({"description", "mesh"})
+
+
 def catalog_content(catalog: Catalog | Path) -> Any:
     """The parsed catalog as it bears on results (:func:`normalised`, without its name, path,
-    free-text descriptions and source tables; a module's mounts by name), so the same catalog
+    free-text descriptions, source tables and visual meshes (drawn only, and named by an
+    absolute path that moves with the checkout); a module's mounts by name), so the same catalog
     written differently (key order, comments, degrees instead of quarter turns, another file name
     or description) is the same run. The order of array entries counts: it orders the search's
     choices. ``catalog`` may be a path, read here."""
@@ -93,7 +98,7 @@ def catalog_content(catalog: Catalog | Path) -> Any:
 
     def strip(value: Any) -> Any:
         if isinstance(value, dict):
-            return {k: strip(v) for k, v in value.items() if k != "description"}
+            return {k: strip(v) for k, v in value.items() if k not in _NOT_RESULTS_OF_A_PART}
         if isinstance(value, list):
             return [strip(v) for v in value]
         return value

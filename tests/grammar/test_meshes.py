@@ -151,6 +151,24 @@ def test_a_copy_of_a_shipped_catalog_keeps_its_meshes(tmp_path: Path) -> None:
     assert module.mesh.file == str((tmp_path / "meshes" / "actuator_module.stl").resolve())
 
 
+def test_meshes_are_not_in_the_run_fingerprint(tmp_path: Path) -> None:
+    """A mesh is drawn only: another mesh file, or the same catalog checked out elsewhere (its
+    meshes then have other absolute paths), searches the same problem, and its studies resume."""
+    from configurator.search._fingerprint import _digest, catalog_content
+
+    shipped = load_catalog(CATALOG_DIR / "actuator_module.toml")
+    copy_path = tmp_path / "mine.toml"
+    copy_path.write_text((CATALOG_DIR / "actuator_module.toml").read_text())
+    (tmp_path / "meshes").mkdir()
+    (tmp_path / "meshes" / "actuator_module.stl").write_bytes((CATALOG_DIR / "meshes" / "attachment_1.stl").read_bytes())
+    moved = load_catalog(copy_path)
+    assert moved.modules[0].mesh.file != shipped.modules[0].mesh.file
+    assert _digest(catalog_content(moved)) == _digest(catalog_content(shipped))
+    heavier = copy_path.read_text().replace("mass = ", "mass = 1", 1)
+    copy_path.write_text(heavier)
+    assert _digest(catalog_content(load_catalog(copy_path))) != _digest(catalog_content(shipped))
+
+
 def _good_catalog() -> str:
     return (CATALOG_DIR / "actuator_module.toml").read_text().replace('file = "meshes/', f'file = "{CATALOG_DIR}/meshes/')
 
